@@ -1,0 +1,65 @@
+"""Velocity commands: forward, lateral, turn, drawn in modes and redrawn in an episode.
+
+Modes and their probabilities follow the public Cassie framework (stand 0.2,
+turn in place 0.2, walk 0.3, sidestep 0.1, walk and turn 0.2); values with
+magnitude <= 0.1 are set to zero; commands are redrawn every N control
+steps, N ~ randint(50, 250) drawn at reset. Our forward range is -0.5..1.5
+m/s (the framework drew up to 2.0; the study's tests run at 0.8).
+"""
+import dataclasses
+
+import numpy as np
+
+MODES = ("stand", "turn_in_place", "walk", "sidestep", "walk_and_turn")
+MODE_PROBABILITIES = (0.2, 0.2, 0.3, 0.1, 0.2)
+_KEEP = {  # which of (vx, vy, turn) each mode keeps
+    "stand": (0, 0, 0), "turn_in_place": (0, 0, 1), "walk": (1, 1, 0),
+    "sidestep": (0, 1, 0), "walk_and_turn": (1, 1, 1)}
+
+
+@dataclasses.dataclass(frozen=True)
+class CommandRanges:
+  forward: tuple = (-0.5, 1.5)   # m/s
+  lateral: tuple = (-0.3, 0.3)   # m/s
+  turn: tuple = (-0.4, 0.4)      # rad/s
+  deadband: float = 0.1
+  resample_steps: tuple = (50, 250)  # redraw period N ~ randint(low, high)
+
+
+class CommandSampler:
+  """Draws (vx, vy, turn) commands; a fixed command is never redrawn."""
+
+  def __init__(self, ranges=CommandRanges(), fixed=None):
+    self.ranges = ranges
+    self.fixed = None if fixed is None else _check_command(fixed)
+    self.command = np.zeros(3)
+    self.mode = None
+    self._period = 0
+
+  def reset(self, random_state):
+    self._period = int(random_state.randint(*self.ranges.resample_steps))
+    self._draw(random_state)
+
+  def step(self, step_count, random_state):
+    """Redraws the command when `step_count` is a multiple of the period."""
+    if self.fixed is None and step_count % self._period == 0:
+      self._draw(random_state)
+
+  def _draw(self, random_state):
+    if self.fixed is not None:
+      self.command, self.mode = self.fixed.copy(), "fixed"
+      return
+    r = self.ranges
+    raw = np.array([random_state.uniform(*r.forward), random_state.uniform(*r.lateral),
+                    random_state.uniform(*r.turn)])
+    self.mode = MODES[random_state.choice(len(MODES), p=MODE_PROBABILITIES)]
+    command = raw * np.array(_KEEP[self.mode])
+    command[np.abs(command) <= r.deadband] = 0.0
+    self.command = command
+
+
+def _check_command(command):
+  c = np.asarray(command, dtype=float)
+  if c.shape != (3,) or not np.all(np.isfinite(c)):
+    raise ValueError(f"command must be three finite numbers (vx, vy, turn), got {command!r}")
+  return c

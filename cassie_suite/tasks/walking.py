@@ -1,0 +1,294 @@
+"""The walking task: follow velocity commands in step with the clock.
+
+One Task class for the blind and the visually guided phases. Everything a
+control step needs (reward terms, fall checks) is computed once, in
+`after_step`, and kept for the reward, the discount and the logs.
+"""
+import collections
+
+import numpy as np
+from dm_control import composer
+from dm_control.composer.observation import observable
+from dm_env import specs
+
+from cassie_suite.arenas import base as arena_base
+from cassie_suite.tasks import clock as clock_lib
+from cassie_suite.tasks import commands as commands_lib
+from cassie_suite.tasks import rewards
+from cassie_suite.tasks import termination
+from cassie_suite.walkers import cassie as cassie_lib
+from cassie_suite.walkers import mirror
+
+CONTROL_TIMESTEP = 0.02    # 50 Hz policy
+PHYSICS_TIMESTEP = 0.0005  # 2 kHz PD and physics: 40 sub-steps per control step
+TRAINING_EPISODE_STEPS = 300
+# Visual actions (indices 10, 11) are offsets from the nominal clock:
+# clock speed 1 + a in [0.5, 1.5] x nominal; right-leg phase offset a in
+# [-0.25, 0.25] cycles. A zero residual leaves the blind clock unchanged.
+CLOCK_SPEED_RANGE = (0.5, 1.5)
+PHASE_OFFSET_RANGE = (-0.25, 0.25)
+# Swing-clock transition fractions of the linear clock reward.
+FORCE_TRANSITION, HEIGHT_TRANSITION = 0.2, 0.7
+
+
+def _difficulty_sampler(difficulty):
+  """A number, a (low, high) uniform range, or a callable(random_state)."""
+  if callable(difficulty):
+    return difficulty
+  if isinstance(difficulty, (tuple, list)):
+    low, high = (arena_base.check_difficulty(d) for d in difficulty)
+    if low > high:
+      raise ValueError(f"difficulty range must be (low, high) with low <= high, got {difficulty!r}")
+    return lambda random_state: random_state.uniform(low, high)
+  d = arena_base.check_difficulty(difficulty)
+  return lambda random_state: d
+
+
+class Walking(composer.Task):
+  """Cassie walks on an arena, following (vx, vy, turn) commands."""
+
+  def __init__(self, walker, arena, command=None, time_limit_steps=TRAINING_EPISODE_STEPS,
+               difficulty=0.0, visual_actions=False, start=None,
+               command_ranges=commands_lib.CommandRanges(), min_reward=None):
+    """Args:
+      walker: a `Cassie`.
+      arena: a `TerrainArena`.
+      command: fixed (vx, vy, turn), or None to draw commands in modes.
+      time_limit_steps: control steps before truncation (discount 1).
+      difficulty: the arena's difficulty: a number, a (low, high) range, or a
+        callable(random_state) drawn at every reset.
+      visual_actions: if True the action has 12 values: the 10 PD target
+        offsets, the clock speed offset and the phase offset.
+      start: callable(random_state, arena) -> (x, y, yaw) of the start pose;
+        default: origin, random heading (facing +x on a test apparatus).
+      command_ranges: `CommandRanges` for drawn commands.
+      min_reward: if set, a step reward below it ends the episode as a fall
+        (the public framework used 0.4); None follows the study's criteria.
+    """
+    self._walker = walker
+    self._arena = arena
+    self._arena.add_free_entity(walker)
+    self._commands = commands_lib.CommandSampler(command_ranges, fixed=command)
+    self._clock = clock_lib.Clock()
+    self._time_limit_steps = int(time_limit_steps)
+    if self._time_limit_steps <= 0:
+      raise ValueError(f"time limit must be positive, got {time_limit_steps} steps")
+    self._difficulty = _difficulty_sampler(difficulty)
+    self._visual_actions = bool(visual_actions)
+    self._start = start
+    self._min_reward = min_reward
+    self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=PHYSICS_TIMESTEP)
+
+    walker.observables.robot_state.enabled = True
+    self._task_observables = collections.OrderedDict([
+        ("command", observable.Generic(lambda physics: self._commands.command.copy())),
+        ("gait", observable.Generic(lambda physics: self._clock.gait_observation())),
+        ("clock", observable.Generic(lambda physics: self._clock.observation())),
+    ])
+    for obs in self._task_observables.values():
+      obs.enabled = True
+    self._reset_episode_state()
+
+  def _reset_episode_state(self):
+    self._step_count = 0
+    self._previous_action = None
+    self._action = np.zeros(10)
+    self._heading = 0.0
+    self._fallen = False
+    self._reward = 0.0
+    self.reward_terms = {}
+    self.end_reason = None
+
+  # --- Composition. ---------------------------------------------------------
+
+  @property
+  def root_entity(self):
+    return self._arena
+
+  @property
+  def walker(self):
+    return self._walker
+
+  @property
+  def arena(self):
+    return self._arena
+
+  @property
+  def terrain_name(self):
+    return self._arena.terrain_name
+
+  @property
+  def difficulty(self):
+    return self._arena.difficulty
+
+  @property
+  def clock(self):
+    return self._clock
+
+  @property
+  def command(self):
+    return self._commands.command.copy()
+
+  @property
+  def heading(self):
+    return self._heading
+
+  @property
+  def step_count(self):
+    return self._step_count
+
+  @property
+  def task_observables(self):
+    return self._task_observables
+
+  @property
+  def observables(self):
+    # The robot state first, then the task's own: the order of the flattened
+    # observation (35 robot state, 3 command, 4 gait, 4 clock = 46 values).
+    out = collections.OrderedDict()
+    out.update(self._walker.observables.as_dict())
+    out.update(self._task_observables)
+    return out
+
+  def observation_layout(self):
+    """(name, size) of each enabled observation, in order."""
+    sizes = {"walker/robot_state": 35, "command": 3, "gait": 4, "clock": 4}
+    return [(name, sizes[name]) for name, obs in self.observables.items()
+            if obs.enabled and name in sizes] + self._extra_layout()
+
+  def _extra_layout(self):
+    return []
+
+  def mirror_maps(self):
+    """Signed permutations that mirror the flattened observation and the action."""
+    parts = {
+        "walker/robot_state": mirror.robot_state_mirror(),
+        "command": ([0, 1, 2], [1, -1, -1]),
+        # gait: [r_L, r_R, s_L, s_R]; clock: [sin L, cos L, sin R, cos R].
+        "gait": ([1, 0, 3, 2], [1, 1, 1, 1]),
+        "clock": ([2, 3, 0, 1], [1, 1, 1, 1]),
+    }
+    parts.update(self._extra_mirrors())
+    obs_perm, obs_sign = mirror.concatenate([parts[n] for n, _ in self.observation_layout()])
+    act = [mirror.action_mirror()]
+    if self._visual_actions:
+      act.append(([0, 1], [1, 1]))  # clock speed stays; the offset is a shift of the right leg
+    act_perm, act_sign = mirror.concatenate(act)
+    return MirrorMaps(obs_perm, obs_sign, act_perm, act_sign)
+
+  def _extra_mirrors(self):
+    return {}
+
+  def action_spec(self, physics):
+    n = 12 if self._visual_actions else 10
+    return specs.Array(shape=(n,), dtype=np.float64, name="pd_target_offsets")
+
+  # --- Episode. -------------------------------------------------------------
+
+  def after_compile(self, physics, random_state):
+    self._walker.after_compile(physics, random_state)  # its index tables first
+    ngeom = physics.model.ngeom
+    robot = np.zeros(ngeom, dtype=bool)
+    robot[self._walker.indices["collision_geoms"]] = True
+    foot = np.zeros(ngeom, dtype=bool)
+    foot[self._walker.indices["foot_geoms"]] = True
+    self._is_robot_non_foot = robot & ~foot
+    # Any geom that is not part of the walker is terrain.
+    walker_geoms = np.array(physics.bind(self._walker.mjcf_model.find_all("geom")).element_id)
+    self._is_terrain = np.ones(ngeom, dtype=bool)
+    self._is_terrain[walker_geoms] = False
+
+  def initialize_episode(self, physics, random_state):
+    self._reset_episode_state()
+    self._arena.regenerate(physics, self._difficulty(random_state), random_state)
+    if self._start is not None:
+      x, y, yaw = self._start(random_state, self._arena)
+    elif getattr(self._arena, "geometry", None) is not None:
+      x, y, yaw = 0.0, 0.0, 0.0
+    else:
+      x, y, yaw = 0.0, 0.0, random_state.uniform(-np.pi, np.pi)
+    ground = float(self._arena.height_at(np.array([x, y])))
+    self._walker.set_standing_pose(physics, (x, y), ground, yaw)
+    self._heading = float(yaw)
+    self._walker.heading_reference = self._heading
+    self._clock.reset(random_state)
+    self._commands.reset(random_state)
+
+  def before_step(self, physics, action, random_state):
+    action = np.asarray(action, dtype=np.float64)
+    n = 12 if self._visual_actions else 10
+    if action.shape != (n,):
+      raise ValueError(f"action must have shape ({n},), got {action.shape}")
+    if not np.all(np.isfinite(action)):
+      raise ValueError(f"action must be finite, got {action}")
+    self._action = action[:10].copy()
+    physics.data.ctrl[self._walker.indices["actuators"]] = action[:10] + cassie_lib.STANDING_OFFSET
+    if self._visual_actions:
+      self._clock_speed = float(np.clip(1.0 + action[10], *CLOCK_SPEED_RANGE))
+      self._clock.phase_offset = float(np.clip(action[11], *PHASE_OFFSET_RANGE))
+    else:
+      self._clock_speed = 1.0
+
+  def after_step(self, physics, random_state):
+    self._step_count += 1
+    self._clock.advance(CONTROL_TIMESTEP, self._clock_speed)
+    self._heading += self._commands.command[2] * CONTROL_TIMESTEP
+    state = self._step_state(physics)
+    self.reward_terms = rewards.reward_terms(state)
+    self._reward = sum(self.reward_terms.values())
+    self._previous_action = self._action
+    self._fallen, self.end_reason = self._check_fall(physics)
+    if not self._fallen and self._step_count >= self._time_limit_steps:
+      self.end_reason = "time_limit"
+    # The next step's command and heading reference.
+    self._commands.step(self._step_count, random_state)
+    self._walker.heading_reference = self._heading
+
+  def _step_state(self, physics):
+    w = self._walker
+    s = cassie_lib.unpack_sensors(w.sensor_block(physics))
+    foot_xy = s["foot_pos"][:, :2]
+    ground = self._arena.height_at(foot_xy)
+    return rewards.StepState(
+        command=self._commands.command, heading=self._heading,
+        pelvis_velocity=w.pelvis_linear_velocity(physics),
+        pelvis_quat=w.pelvis_quaternion(physics),
+        pelvis_angvel=w.pelvis_angular_velocity(physics),
+        pelvis_linacc=s["pelvis_linacc"],
+        foot_force=np.sqrt(np.einsum("ij,ij->i", s["foot_force"], s["foot_force"])),
+        foot_speed=np.sqrt(np.einsum("ij,ij->i", s["foot_linvel"], s["foot_linvel"])
+                           + np.einsum("ij,ij->i", s["foot_angvel"], s["foot_angvel"])),
+        foot_height=s["foot_pos"][:, 2] - ground,
+        foot_quat=s["foot_quat"],
+        swing_force=self._clock.swing_weights(FORCE_TRANSITION),
+        swing_height=self._clock.swing_weights(HEIGHT_TRANSITION),
+        action=self._action, previous_action=self._previous_action,
+        torque=w.motor_torques(physics))
+
+  def _check_fall(self, physics):
+    pelvis = self._walker.pelvis_position(physics)
+    height = pelvis[2] - float(self._arena.height_at(pelvis[:2]))
+    if termination.pelvis_too_low(height):
+      return True, "pelvis_low"
+    ncon = physics.data.ncon
+    if ncon and termination.non_foot_contact(
+        physics.data.contact.geom[:ncon], self._is_robot_non_foot, self._is_terrain):
+      return True, "body_contact"
+    if self._min_reward is not None and self._reward < self._min_reward:
+      return True, "low_reward"
+    return False, None
+
+  def get_reward(self, physics):
+    return self._reward
+
+  def get_discount(self, physics):
+    return 0.0 if self._fallen else 1.0
+
+  def should_terminate_episode(self, physics):
+    return self.end_reason is not None
+
+  def mark_diverged(self):
+    self._fallen, self.end_reason = True, "diverged"
+
+
+MirrorMaps = collections.namedtuple("MirrorMaps", ["obs_perm", "obs_sign", "act_perm", "act_sign"])

@@ -1,0 +1,26 @@
+"""cassie-suite: a dm_control suite for Cassie, a recurrent PPO agent and infant-style protocols."""
+from setuptools import find_packages, setup
+
+setup(
+    name="cassie-suite",
+    version="0.1.0",
+    description="dm_control suite for the Cassie biped, recurrent PPO (JAX/Haiku), and "
+                "infant-locomotion test protocols.",
+    python_requires=">=3.10",
+    packages=find_packages(include=["cassie_suite*", "agents*", "protocols*"]),
+    package_data={"cassie_suite": ["walkers/assets/*.xml"]},
+    install_requires=[
+        "numpy==2.4.6",
+        "mujoco==4.0.1",
+        "dm-control==1.0.52",
+        "dm-env==1.6",
+        "jax==0.10.2",
+        "jaxlib==0.10.2",
+        "dm-haiku==0.0.17",
+        "optax==0.2.9",
+        "rlax==0.1.9",
+        "chex==0.1.92",
+        "matplotlib==3.11.2",
+    ],
+    extras_require={"test": ["pytest==9.2.0"]},
+)

@@ -1,0 +1,23 @@
+import pytest
+
+import cassie_suite
+
+
+def test_all_tasks_load():
+  for name in cassie_suite.ALL_TASKS:
+    env = cassie_suite.load(name, seed=0)
+    assert env.reset().first()
+
+
+@pytest.mark.parametrize("name,overrides,match", [
+    ("walk", {}, "unknown task 'walk'.*allowed"),
+    ("blind", {"speed": 1.0}, "unknown override.*speed.*allowed"),
+    ("blind", {"seed": "x"}, "seed must be an int"),
+    ("blind", {"time_limit": -1}, "time_limit"),
+    ("blind", {"command": (1.0,)}, "three finite"),
+    ("blind", {"difficulty": 1.5}, r"difficulty must be a number in \[0, 1\]"),
+    ("blind", {"terrain": "lava"}, "unknown terrain 'lava'"),
+])
+def test_bad_input_raises_value_error(name, overrides, match):
+  with pytest.raises(ValueError, match=match):
+    cassie_suite.load(name, **overrides)

@@ -1,0 +1,103 @@
+"""The blind walking task through the dm_env interface."""
+import dm_env
+import numpy as np
+import pytest
+
+import cassie_suite
+
+
+def test_observation_layout():
+  env = cassie_suite.load("blind", command=(0.8, 0, 0))
+  ts = env.reset()
+  assert ts.first()
+  assert [(k, v.shape) for k, v in ts.observation.items()] == [
+      ("walker/robot_state", (35,)), ("command", (3,)), ("gait", (4,)), ("clock", (4,))]
+  np.testing.assert_allclose(ts.observation["command"], [0.8, 0, 0])
+  np.testing.assert_allclose(ts.observation["gait"], [0.5, 0.5, 0.0, 0.5])
+  assert env.task.observation_layout() == [
+      ("walker/robot_state", 35), ("command", 3), ("gait", 4), ("clock", 4)]
+  assert env.action_spec().shape == (10,)
+
+
+def test_fall_ends_with_discount_zero():
+  env = cassie_suite.load("blind", seed=0)
+  env.reset()
+  # Zero PD offsets are not a stable stance: the robot sags and falls in ~1 s.
+  for i in range(200):
+    ts = env.step(np.zeros(10))
+    if ts.last():
+      break
+  assert ts.last() and ts.discount == 0.0
+  assert env.task.end_reason in ("pelvis_low", "body_contact")
+  assert 10 < i < 150
+
+
+def test_time_limit_truncates_with_discount_one():
+  env = cassie_suite.load("blind", time_limit=0.1, seed=0)  # 5 control steps
+  env.reset()
+  steps = [env.step(np.zeros(10)) for _ in range(5)]
+  assert [s.step_type for s in steps] == [dm_env.StepType.MID] * 4 + [dm_env.StepType.LAST]
+  assert steps[-1].discount == 1.0 and env.task.end_reason == "time_limit"
+  assert env.step(np.zeros(10)).first()  # the next step starts a new episode
+
+
+def test_reward_terms_sum_to_reward_and_are_logged():
+  env = cassie_suite.load("blind", seed=0)
+  env.reset()
+  ts = env.step(np.zeros(10))
+  terms = env.task.reward_terms
+  assert len(terms) == 14
+  assert ts.reward == pytest.approx(sum(terms.values()))
+  assert 0.0 < ts.reward <= 1.0
+
+
+def test_seed_reproduces_an_episode():
+  def episode(seed):
+    env = cassie_suite.load("blind", seed=seed)
+    rng = np.random.RandomState(5)
+    out = [np.concatenate(list(env.reset().observation.values()))]
+    for _ in range(30):
+      ts = env.step(rng.normal(0, 0.1, 10))
+      out.append(np.concatenate(list(ts.observation.values())))
+      out.append([ts.reward])
+    return np.concatenate(out)
+  a, b, c = episode(3), episode(3), episode(4)
+  np.testing.assert_array_equal(a, b)
+  assert not np.array_equal(a, c)
+
+
+def test_random_actions_stay_finite_over_200_steps():
+  env = cassie_suite.load("blind", seed=2)
+  rng = np.random.RandomState(0)
+  env.reset()
+  for _ in range(200):
+    ts = env.step(rng.uniform(-0.5, 0.5, 10))
+    for v in ts.observation.values():
+      assert np.all(np.isfinite(v))
+    assert ts.first() or np.isfinite(ts.reward)
+
+
+def test_reset_does_not_recompile():
+  env = cassie_suite.load("blind", seed=0)
+  env.reset()
+  model = env.physics.model.ptr
+  for _ in range(3):
+    env.reset()
+  assert env.physics.model.ptr is model
+
+
+def test_bad_actions_are_refused():
+  env = cassie_suite.load("blind")
+  env.reset()
+  with pytest.raises(ValueError, match="shape"):
+    env.step(np.zeros(9))
+  with pytest.raises(ValueError, match="finite"):
+    env.step(np.full(10, np.nan))
+
+
+def test_diverging_simulation_ends_the_episode_as_a_failure():
+  env = cassie_suite.load("blind", seed=0)
+  env.reset()
+  env.physics.data.qvel[:] = 1e12  # blow the state up
+  ts = env.step(np.zeros(10))
+  assert ts.last() and ts.discount == 0.0 and env.task.end_reason == "diverged"

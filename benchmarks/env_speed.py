@@ -1,11 +1,13 @@
 """Control steps per second of load('blind') against bare MuJoCo, same run.
 
-The bare bound steps the same compiled model with one mj_step(model, data,
-40) per control step and the same PD targets, resetting at the same steps
-as the environment's episodes. The ratio env / bare is the share of time
-the environment leaves to physics (goal >= 0.85).
+The bare bound replays exactly the environment's episodes on the same
+compiled model: the same initial states, the same PD targets, one
+mj_step(model, data, 40) per control step and an mj_forward per reset, so
+both sides do the same physics and the ratio env / bare is the share of
+the time the environment leaves to it (goal >= 0.85). Each side is timed
+`--repeats` times, alternating, and the best of each is kept.
 
-  python benchmarks/env_speed.py [--steps 3000]
+  python benchmarks/env_speed.py [--steps 3000] [--repeats 3]
 """
 import argparse
 import time
@@ -23,55 +25,60 @@ def actions(n, seed=0):
 
 
 def time_env(env, acts):
-  ts = env.reset()
-  resets = []
-  start = time.perf_counter()
-  for i, a in enumerate(acts):
-    ts = env.step(a)
-    if ts.last():
-      resets.append(i)
-      env.reset()
-  return len(acts) / (time.perf_counter() - start), resets
-
-
-def time_bare(env, acts, resets):
-  """Steps per second of bare mj_step on env's model, resetting where env did."""
+  """Steps the environment; returns steps/s and its episodes' (start, initial state)."""
   env.reset()
   physics = env.physics
-  model, data = physics.model.ptr, physics.data.ptr
-  initial = (physics.data.qpos.copy(), physics.data.qvel.copy())
-  reset_at = set(resets)
-  offset = env.task.walker.indices["actuators"]
+  episodes = [(0, physics.data.qpos.copy(), physics.data.qvel.copy())]
   start = time.perf_counter()
   for i, a in enumerate(acts):
-    data.ctrl[offset] = a + STANDING_OFFSET
-    mujoco.mj_step(model, data, 40)
-    if i in reset_at:
-      data.qpos[:], data.qvel[:] = initial
-      data.time = 0.0
+    if env.step(a).last():
+      env.reset()
+      episodes.append((i + 1, physics.data.qpos.copy(), physics.data.qvel.copy()))
+  return len(acts) / (time.perf_counter() - start), episodes
+
+
+def time_bare(env, acts, episodes):
+  """Steps per second of bare mj_step replaying `episodes` on env's model."""
+  physics = env.physics
+  model, data = physics.model.ptr, physics.data.ptr
+  actuators = env.task.walker.indices["actuators"]
+  starts = {s: (q, v) for s, q, v in episodes}
+  start = time.perf_counter()
+  for i, a in enumerate(acts):
+    if i in starts:
+      data.qpos[:], data.qvel[:] = starts[i]
       mujoco.mj_forward(model, data)
+    data.ctrl[actuators] = a + STANDING_OFFSET
+    mujoco.mj_step(model, data, 40)
   return len(acts) / (time.perf_counter() - start)
 
 
-def bare_bound(steps=2000):
-  """Bare-MuJoCo control steps per second on one core (for other benchmarks)."""
-  env = cassie_suite.load("blind")
+def measure(steps=3000, repeats=3, seed=0):
+  env = cassie_suite.load("blind", seed=seed)
   acts = actions(steps)
-  _, resets = time_env(env, acts[:200])
-  return time_bare(env, acts, resets)
+  time_env(env, acts[:100])  # warm up
+  env_best, bare_best, n_episodes = 0.0, 0.0, 0
+  for _ in range(repeats):
+    env_sps, episodes = time_env(env, acts)
+    env_best = max(env_best, env_sps)
+    bare_best = max(bare_best, time_bare(env, acts, episodes))
+    n_episodes = len(episodes)
+  return env_best, bare_best, n_episodes
+
+
+def bare_bound(steps=1000):
+  """Bare-MuJoCo control steps per second on one core (for other benchmarks)."""
+  return measure(steps, repeats=1)[1]
 
 
 def main():
   parser = argparse.ArgumentParser(description=__doc__)
   parser.add_argument("--steps", type=int, default=3000)
+  parser.add_argument("--repeats", type=int, default=3)
   args = parser.parse_args()
-  env = cassie_suite.load("blind", seed=0)
-  acts = actions(args.steps)
-  time_env(env, acts[:100])  # warm up
-  env_sps, resets = time_env(env, acts)
-  bare_sps = time_bare(env, acts, resets)
-  print(f"env  {env_sps:8.1f} control steps/s ({len(resets)} resets)")
-  print(f"bare {bare_sps:8.1f} control steps/s (mj_step x 40, same model, same resets)")
+  env_sps, bare_sps, n = measure(args.steps, args.repeats)
+  print(f"env  {env_sps:8.1f} control steps/s ({n} episodes)")
+  print(f"bare {bare_sps:8.1f} control steps/s (mj_step x 40, same model, same episodes)")
   print(f"ratio env/bare = {env_sps / bare_sps:.3f}")
 
 

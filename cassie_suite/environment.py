@@ -1,14 +1,59 @@
 """A composer.Environment whose control step runs its sub-steps inside MuJoCo.
 
 composer's step loops over the physics sub-steps in Python, calling hooks
-and a state check around every mj_step: at 40 sub-steps per 50 Hz control
-step that costs a large fraction of the physics itself. Our tasks and
-entities use no sub-step hooks (the PD runs in MuJoCo), so one
-`mj_step(model, data, 40)` gives the same trajectory at almost bare speed.
+and a state check around every mj_step, and its observation updater keeps a
+per-sub-step schedule: at 40 sub-steps per 50 Hz control step that costs a
+large fraction of the physics itself. Our tasks and entities use no
+sub-step hooks (the PD runs in MuJoCo) and every observable is read once
+per control step, so one `mj_step(model, data, 40)` and one read of each
+observable give the same trajectory and observations at almost bare speed.
 """
+import collections
+
 import dm_env
+import numpy as np
 from dm_control import composer
 from dm_control.rl import control
+from dm_env import specs
+
+
+class ControlStepObservations:
+  """Reads each enabled observable once per control step.
+
+  Stands in for composer's `observation.Updater` (same methods), valid for
+  observables with composer's defaults: no delay, no corruptor, no
+  aggregator, a buffer of one, updated every step. Anything else is refused.
+  """
+
+  def __init__(self, observables):
+    self._observables = observables
+    self._callables = None
+
+  def reset(self, physics, random_state):
+    self._callables = collections.OrderedDict()
+    for name, obs in self._observables.items():
+      if not obs.enabled:
+        continue
+      if (obs.corruptor is not None or obs.aggregator is not None
+          or obs.delay not in (None, 0) or obs.buffer_size not in (None, 1)
+          or obs.update_interval not in (None, 1)):
+        raise ValueError(f"observable {name!r} needs composer's full observation updater")
+      self._callables[name] = obs.observation_callable(physics, random_state)
+
+  def prepare_for_next_control_step(self):
+    pass
+
+  def update(self):
+    pass
+
+  def get_observation(self):
+    return collections.OrderedDict(
+        (name, np.asarray(read(), dtype=np.float64)) for name, read in self._callables.items())
+
+  def observation_spec(self):
+    return collections.OrderedDict(
+        (name, specs.Array(shape=value.shape, dtype=value.dtype, name=name))
+        for name, value in self.get_observation().items())
 
 
 class Environment(composer.Environment):
@@ -16,13 +61,15 @@ class Environment(composer.Environment):
 
   def __init__(self, task, **kwargs):
     kwargs.setdefault("raise_exception_on_physics_error", False)
-    kwargs.setdefault("strip_singleton_obs_buffer_dim", True)
     # Terrain changes per episode edit the compiled model in place.
     kwargs.setdefault("recompile_mjcf_every_episode", False)
     super().__init__(task, **kwargs)
     for hook in ("before_substep", "after_substep"):
       if getattr(self._hooks, "_" + hook).entity_hooks or type(task).__dict__.get(hook):
         raise ValueError(f"{type(task).__name__} uses {hook} hooks; the fast step cannot run them.")
+
+  def _make_observation_updater(self):
+    return ControlStepObservations(self._task.observables)
 
   def _recompile_physics_and_update_observables(self):
     super()._recompile_physics_and_update_observables()
@@ -38,17 +85,11 @@ class Environment(composer.Environment):
       return self.reset()
 
     self._hooks.before_step(self._physics_proxy, action, self._random_state)
-    self._observation_updater.prepare_for_next_control_step()
     try:
       self._physics.step(self._n_sub_steps)
       diverged = False
     except control.PhysicsError:
       diverged = True
-    # The updater counts physics steps. Our observables keep composer's
-    # defaults (buffer 1, update every step), which it schedules only at the
-    # control step's last sub-step, so advancing its counter over the first
-    # n - 1 sub-steps is what n - 1 calls of update() would do.
-    self._observation_updater._step_counter += self._n_sub_steps - 1
 
     if diverged:
       self._task.mark_diverged()
@@ -59,7 +100,6 @@ class Environment(composer.Environment):
       discount = self._task.get_discount(self._physics_proxy)
       terminating = (self._task.should_terminate_episode(self._physics_proxy)
                      or self._physics.time() >= self._time_limit)
-    self._observation_updater.update()
     obs = self._observation_updater.get_observation()
     if not terminating:
       return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, obs)

@@ -13,8 +13,8 @@ import numpy as np
 from dm_control import composer
 
 # Terrain geoms live in visual group 0 and collide with the robot (contype 1,
-# conaffinity 1); the walker's collision geoms are in group 3, so a ray cast
-# restricted to groups 0-2 sees only terrain.
+# conaffinity 1); the walker's geoms are in group 1, so a ray cast
+# restricted to group 0 sees only terrain.
 TERRAIN_GEOM_GROUP = 0
 
 
@@ -83,6 +83,12 @@ class TerrainArena(composer.Arena):
 
   def _regenerate(self, physics, random_state):
     """Subclasses move and resize their geoms here. Flat ground has nothing to do."""
+
+  @property
+  def ground_geoms(self):
+    """Every terrain geom of this arena (MJCF elements), for contact tests."""
+    return tuple(g for g in self.mjcf_model.find_all("geom", exclude_attachments=True)
+                 if g.group == TERRAIN_GEOM_GROUP)
 
   @property
   def geometry(self):

@@ -54,7 +54,7 @@ def target_velocity_world(s):
 
 def desired_foot_height(forward_command):
   """Swing foot clearance: 0.1 m up to 1 m/s, rising 0.1 m per m/s, capped at 0.3 m."""
-  return float(np.clip(0.1 + 0.1 * (forward_command - 1.0), 0.1, 0.3))
+  return min(0.3, max(0.1, 0.1 + 0.1 * (float(forward_command) - 1.0)))
 
 
 def _deadband(x, width):
@@ -109,7 +109,7 @@ def right_foot_orientation(s):
 
 
 def hip_action(s):
-  return float(np.sum(np.abs(s.action[HIP_ROLL_YAW])))
+  return float(np.abs(s.action[HIP_ROLL_YAW]).sum())
 
 
 def base_translational_acceleration(s):
@@ -123,11 +123,11 @@ def base_rotational_velocity(s):
 def action_change(s):
   if s.previous_action is None:
     return 0.0
-  return float(np.sum(np.abs(s.action - s.previous_action))) / 10.0
+  return float(np.abs(s.action - s.previous_action).sum()) / 10.0
 
 
 def hip_torque(s):
-  return float(np.sum(np.abs(s.torque[HIP_ROLL_YAW]))) / 4.0
+  return float(np.abs(s.torque[HIP_ROLL_YAW]).sum()) / 4.0
 
 
 @dataclasses.dataclass(frozen=True)

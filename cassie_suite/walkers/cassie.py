@@ -212,6 +212,10 @@ class Cassie(composer.Entity):
     """Joint-side torques the PD servos apply now (N m)."""
     return physics.data.actuator_force[self.indices["actuators"]].copy()
 
+  def toe_heel_positions(self, physics):
+    """World positions (2 feet x [toe, heel] x 3) of the foot capsules' end points."""
+    return physics.data.site_xpos[self.indices["toe_heel_sites"]].reshape(2, 2, 3).copy()
+
   def foot_bottom_heights(self, physics):
     """World z of the lowest point of each foot capsule (left, right)."""
     z = physics.data.site_xpos[self.indices["toe_heel_sites"], 2].reshape(2, 2)

@@ -10,8 +10,8 @@ stairs, so it sums to 100%.
 import dataclasses
 import types
 
-STANDARD_TERRAINS = ("flat", "hills", "ridges", "blocks", "stairs")
-TEST_APPARATUS = ("slope", "dropoff", "gap", "bridge")
+from cassie_suite.arenas import APPARATUS
+
 TEST_COMMAND = (0.8, 0.0, 0.0)
 DIFFICULTY_RANGE = (0.0, 1.0)
 
@@ -24,7 +24,7 @@ class Regimen:
 
   def command_for(self, terrain):
     """Fixed command for this terrain, or None for the standard command range."""
-    return TEST_COMMAND if terrain in TEST_APPARATUS else None
+    return TEST_COMMAND if terrain in APPARATUS else None
 
   @property
   def terrains(self):

@@ -1,30 +1,29 @@
-"""`load(name, **overrides)`: every task of the suite as a dm_env.Environment."""
+"""`load(name, **overrides)`: every task of the suite as a dm_env.Environment.
+
+  blind                  flat ground, drawn commands (the blind controller's task)
+  visual_<regimen>       the visually guided tasks: the study's regimens
+                         (standard, multi, combined, single_{slopes,dropoffs,
+                         gaps,bridges}), with the height map and the two
+                         clock actions
+"""
 import numpy as np
 
+from cassie_suite import arenas
 from cassie_suite import environment
-from cassie_suite.arenas import flat
+from cassie_suite import regimen_environment
+from cassie_suite import regimens
 from cassie_suite.tasks import walking
 from cassie_suite.walkers import cassie
 
-ALL_TASKS = ("blind",)
+ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 
-# Overrides every walking task accepts.
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty")
+# Episodes on a test apparatus: long enough to walk the 3-3.5 m approach,
+# cross a 1.5 m obstacle and the 1 m beyond it at 0.8 m/s (about 7.5 s).
+APPARATUS_EPISODE_SECONDS = 10.0
 
 
-def _arena(terrain):
-  if terrain != "flat":
-    raise ValueError(f"unknown terrain {terrain!r}; allowed: ['flat']")
-  return flat.Flat()
-
-
-def load(name, **overrides):
-  """Builds task `name` as a composer.Environment.
-
-  Overrides: command=(vx, vy, turn) fixes the command; time_limit in seconds
-  (default 6 s = 300 control steps); seed (int) or random_state; terrain and
-  difficulty choose the arena.
-  """
+def _check_overrides(name, overrides):
   if name not in ALL_TASKS:
     raise ValueError(f"unknown task {name!r}; allowed: {list(ALL_TASKS)}")
   unknown = sorted(set(overrides) - set(_OVERRIDES))
@@ -32,18 +31,57 @@ def load(name, **overrides):
     raise ValueError(f"unknown override(s) {unknown} for task {name!r}; allowed: {list(_OVERRIDES)}")
   if "seed" in overrides and "random_state" in overrides:
     raise ValueError("give seed or random_state, not both")
-  random_state = overrides.get("random_state", overrides.get("seed"))
-  if random_state is not None and not isinstance(random_state, np.random.RandomState):
-    if isinstance(random_state, bool) or not isinstance(random_state, (int, np.integer)):
-      raise ValueError(f"seed must be an int, got {random_state!r}")
+  seed = overrides.get("random_state", overrides.get("seed"))
+  if seed is not None and not isinstance(seed, np.random.RandomState):
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+      raise ValueError(f"seed must be an int, got {seed!r}")
   time_limit = overrides.get("time_limit")
-  steps = walking.TRAINING_EPISODE_STEPS
-  if time_limit is not None:
-    if not np.isfinite(time_limit) or time_limit <= 0:
-      raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
-    steps = int(round(time_limit / walking.CONTROL_TIMESTEP))
+  if time_limit is not None and (not np.isfinite(time_limit) or time_limit <= 0):
+    raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+  if "terrain" in overrides:
+    arenas.arena_class(overrides["terrain"])
+
+
+def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, visual=False):
+  if time_limit is None:
+    time_limit = (APPARATUS_EPISODE_SECONDS if terrain in arenas.APPARATUS
+                  else walking.TRAINING_EPISODE_STEPS * walking.CONTROL_TIMESTEP)
   task = walking.Walking(
-      walker=cassie.Cassie(), arena=_arena(overrides.get("terrain", "flat")),
-      command=overrides.get("command"), time_limit_steps=steps,
-      difficulty=overrides.get("difficulty", 0.0))
-  return environment.Environment(task, random_state=random_state)
+      walker=cassie.Cassie(), arena=arenas.make(terrain), command=command,
+      time_limit_steps=int(round(time_limit / walking.CONTROL_TIMESTEP)),
+      difficulty=difficulty, visual_actions=visual, height_map=visual)
+  return environment.Environment(task, random_state=seed)
+
+
+def load(name, **overrides):
+  """Builds task `name`.
+
+  Overrides: command=(vx, vy, turn) fixes the command; time_limit in seconds
+  (default 6 s = 300 control steps; 10 s on a test apparatus); seed (int) or
+  random_state; terrain (one of `arenas.TERRAINS`) and difficulty (a number
+  in [0, 1] or a (low, high) range drawn per episode). `blind` and any task
+  given a terrain return a composer.Environment; a visual regimen without a
+  terrain returns a `RegimenEnvironment` drawing each episode's terrain.
+  """
+  _check_overrides(name, overrides)
+  seed = overrides.get("random_state", overrides.get("seed"))
+  visual = name != "blind"
+  kwargs = dict(command=overrides.get("command"), time_limit=overrides.get("time_limit"),
+                visual=visual)
+  if not visual or "terrain" in overrides:
+    default_difficulty = 0.0 if not visual else regimens.DIFFICULTY_RANGE
+    terrain = overrides.get("terrain", "flat")
+    if visual and kwargs["command"] is None:
+      kwargs["command"] = regimens.REGIMENS[regimens.VISUAL_TASKS[name]].command_for(terrain)
+    return _walking_env(terrain, seed, difficulty=overrides.get("difficulty", default_difficulty),
+                        **kwargs)
+  regimen = regimens.REGIMENS[regimens.VISUAL_TASKS[name]]
+  if isinstance(seed, np.random.RandomState):
+    seed = int(seed.randint(2**31))
+  difficulty = overrides.get("difficulty", regimens.DIFFICULTY_RANGE)
+
+  def make(terrain, terrain_seed):
+    command = kwargs["command"] if kwargs["command"] is not None else regimen.command_for(terrain)
+    return _walking_env(terrain, terrain_seed, command=command, time_limit=kwargs["time_limit"],
+                        difficulty=difficulty, visual=True)
+  return regimen_environment.RegimenEnvironment(regimen, make, seed=seed)

@@ -12,6 +12,7 @@ from dm_control.composer.observation import observable
 from dm_env import specs
 
 from cassie_suite.arenas import base as arena_base
+from cassie_suite.arenas import height_map as height_map_lib
 from cassie_suite.tasks import clock as clock_lib
 from cassie_suite.tasks import commands as commands_lib
 from cassie_suite.tasks import rewards
@@ -49,7 +50,8 @@ class Walking(composer.Task):
 
   def __init__(self, walker, arena, command=None, time_limit_steps=TRAINING_EPISODE_STEPS,
                difficulty=0.0, visual_actions=False, start=None,
-               command_ranges=commands_lib.CommandRanges(), min_reward=None):
+               command_ranges=commands_lib.CommandRanges(), min_reward=None,
+               height_map=False):
     """Args:
       walker: a `Cassie`.
       arena: a `TerrainArena`.
@@ -64,6 +66,9 @@ class Walking(composer.Task):
       command_ranges: `CommandRanges` for drawn commands.
       min_reward: if set, a step reward below it ends the episode as a fall
         (the public framework used 0.4); None follows the study's criteria.
+      height_map: if True the observation ends with the 20 x 30 ground-truth
+        height map ahead of the robot (`arenas/height_map.py`), relative to
+        the pelvis height.
     """
     self._walker = walker
     self._arena = arena
@@ -85,6 +90,8 @@ class Walking(composer.Task):
         ("gait", observable.Generic(lambda physics: self._clock.gait_observation())),
         ("clock", observable.Generic(lambda physics: self._clock.observation())),
     ])
+    if height_map:
+      self._task_observables["height_map"] = observable.Generic(self._height_map)
     for obs in self._task_observables.values():
       obs.enabled = True
     self._reset_episode_state()
@@ -152,12 +159,16 @@ class Walking(composer.Task):
 
   def observation_layout(self):
     """(name, size) of each enabled observation, in order."""
-    sizes = {"walker/robot_state": 35, "command": 3, "gait": 4, "clock": 4}
+    sizes = {"walker/robot_state": 35, "command": 3, "gait": 4, "clock": 4,
+             "height_map": int(np.prod(height_map_lib.SHAPE))}
     return [(name, sizes[name]) for name, obs in self.observables.items()
-            if obs.enabled and name in sizes] + self._extra_layout()
+            if obs.enabled and name in sizes]
 
-  def _extra_layout(self):
-    return []
+  def _height_map(self, physics):
+    pelvis = self._walker.pelvis_position(physics)
+    w, x, y, z = self._walker.pelvis_quaternion(physics)
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return height_map_lib.height_map(self._arena, pelvis[:2], yaw, pelvis[2]).ravel()
 
   def mirror_maps(self):
     """Signed permutations that mirror the flattened observation and the action."""
@@ -168,16 +179,15 @@ class Walking(composer.Task):
         "gait": ([1, 0, 3, 2], [1, 1, 1, 1]),
         "clock": ([2, 3, 0, 1], [1, 1, 1, 1]),
     }
-    parts.update(self._extra_mirrors())
+    across, along = height_map_lib.SHAPE  # axis 0 runs right to left: flip it
+    parts["height_map"] = (np.arange(across * along).reshape(across, along)[::-1].ravel(),
+                           np.ones(across * along))
     obs_perm, obs_sign = mirror.concatenate([parts[n] for n, _ in self.observation_layout()])
     act = [mirror.action_mirror()]
     if self._visual_actions:
       act.append(([0, 1], [1, 1]))  # clock speed stays; the offset is a shift of the right leg
     act_perm, act_sign = mirror.concatenate(act)
     return MirrorMaps(obs_perm, obs_sign, act_perm, act_sign)
-
-  def _extra_mirrors(self):
-    return {}
 
   def action_spec(self, physics):
     n = 12 if self._visual_actions else 10

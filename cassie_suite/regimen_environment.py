@@ -1,0 +1,76 @@
+"""One dm_env over a regimen's terrains: each episode on a terrain drawn from it.
+
+A composer Environment holds one arena, and recompiling the MJCF when the
+terrain changes would cost more than a short episode. So a regimen keeps one
+compiled walking environment per terrain (built on first use) and each
+reset draws the terrain by the regimen's frequencies; the terrain's own
+difficulty and layout are then drawn by that environment, in place.
+"""
+import dm_env
+import numpy as np
+
+
+class RegimenEnvironment(dm_env.Environment):
+  """Episodes on terrains drawn from `regimen`; `make(terrain, seed)` builds each."""
+
+  def __init__(self, regimen, make, seed=None):
+    self._regimen = regimen
+    self._make = make
+    seq = np.random.SeedSequence(seed)
+    draw_seed, *terrain_seeds = seq.spawn(1 + len(regimen.terrains))
+    self._random_state = np.random.RandomState(draw_seed.generate_state(1)[0])
+    self._seeds = {t: int(s.generate_state(1)[0]) for t, s in zip(regimen.terrains, terrain_seeds)}
+    self._envs = {}
+    self._current = self._env(regimen.terrains[0])
+    self._reset_next_step = True
+
+  def _env(self, terrain):
+    if terrain not in self._envs:
+      self._envs[terrain] = self._make(terrain, self._seeds[terrain])
+    return self._envs[terrain]
+
+  @property
+  def regimen(self):
+    return self._regimen
+
+  @property
+  def current(self):
+    """The terrain environment of the current episode."""
+    return self._current
+
+  @property
+  def task(self):
+    return self._current.task
+
+  @property
+  def physics(self):
+    return self._current.physics
+
+  def reset(self):
+    i = self._random_state.choice(len(self._regimen.terrains), p=self._regimen.probabilities())
+    self._current = self._env(self._regimen.terrains[i])
+    self._reset_next_step = False
+    return self._current.reset()
+
+  def step(self, action):
+    if self._reset_next_step:
+      return self.reset()
+    ts = self._current.step(action)
+    self._reset_next_step = ts.last()
+    return ts
+
+  def observation_spec(self):
+    return self._current.observation_spec()
+
+  def action_spec(self):
+    return self._current.action_spec()
+
+  def reward_spec(self):
+    return self._current.reward_spec()
+
+  def discount_spec(self):
+    return self._current.discount_spec()
+
+  def close(self):
+    for env in self._envs.values():
+      env.close()

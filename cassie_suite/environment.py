@@ -11,6 +11,7 @@ observable give the same trajectory and observations at almost bare speed.
 import collections
 
 import dm_env
+import mujoco
 import numpy as np
 from dm_control import composer
 from dm_control.rl import control
@@ -78,6 +79,26 @@ class Environment(composer.Environment):
     # (0.5 ms earlier). dm_control's legacy step would add an mj_step1 and
     # an mj_step2 per control step to refresh them.
     self._physics.legacy_step = False
+    self._sensors_off = (self._physics.model.opt.disableflags
+                         | mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+  def _step_physics(self):
+    """n sub-steps with sensors off, then the sensors once, at the last one.
+
+    MuJoCo would evaluate every sensor at every sub-step (the foot contact
+    and acceleration sensors need an extra pass over the bodies each time);
+    the task reads them once per control step.
+    """
+    model, data = self._physics.model.ptr, self._physics.data.ptr
+    flags = model.opt.disableflags
+    model.opt.disableflags = self._sensors_off
+    try:
+      self._physics.step(self._n_sub_steps)
+    finally:
+      model.opt.disableflags = flags
+    mujoco.mj_sensorPos(model, data)
+    mujoco.mj_sensorVel(model, data)
+    mujoco.mj_sensorAcc(model, data)
 
   def step(self, action):
     if self._reset_next_step:
@@ -86,7 +107,7 @@ class Environment(composer.Environment):
 
     self._hooks.before_step(self._physics_proxy, action, self._random_state)
     try:
-      self._physics.step(self._n_sub_steps)
+      self._step_physics()
       diverged = False
     except control.PhysicsError:
       diverged = True

@@ -101,3 +101,10 @@ def test_diverging_simulation_ends_the_episode_as_a_failure():
   env.physics.data.qvel[:] = 1e12  # blow the state up
   ts = env.step(np.zeros(10))
   assert ts.last() and ts.discount == 0.0 and env.task.end_reason == "diverged"
+
+
+def test_min_reward_ends_the_episode_as_a_fall():
+  env = cassie_suite.load("blind", seed=0, min_reward=0.99)  # no real step earns 0.99
+  env.reset()
+  ts = env.step(np.zeros(10))
+  assert ts.last() and ts.discount == 0.0 and env.task.end_reason == "low_reward"

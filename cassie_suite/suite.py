@@ -18,7 +18,7 @@ from cassie_suite.walkers import cassie
 ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty",
-              "min_reward")
+              "min_reward", "start")
 # Episodes on a test apparatus: long enough to walk the 3-3.5 m approach,
 # cross a 1.5 m obstacle and the 1 m beyond it at 0.8 m/s (about 7.5 s).
 APPARATUS_EPISODE_SECONDS = 10.0
@@ -41,20 +41,23 @@ def _check_overrides(name, overrides):
     raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
   if "terrain" in overrides:
     arenas.arena_class(overrides["terrain"])
+  if overrides.get("start") is not None and not callable(overrides["start"]):
+    raise ValueError("start must be a callable(random_state, arena) -> (x, y, yaw)")
   min_reward = overrides.get("min_reward")
   if min_reward is not None and not (isinstance(min_reward, (int, float)) and 0 <= min_reward < 1):
     raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")
 
 
 def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, visual=False,
-                 min_reward=None):
+                 min_reward=None, start=None):
   if time_limit is None:
     time_limit = (APPARATUS_EPISODE_SECONDS if terrain in arenas.APPARATUS
                   else walking.TRAINING_EPISODE_STEPS * walking.CONTROL_TIMESTEP)
   task = walking.Walking(
       walker=cassie.Cassie(), arena=arenas.make(terrain), command=command,
       time_limit_steps=int(round(time_limit / walking.CONTROL_TIMESTEP)),
-      difficulty=difficulty, visual_actions=visual, height_map=visual, min_reward=min_reward)
+      difficulty=difficulty, visual_actions=visual, height_map=visual, min_reward=min_reward,
+      start=start)
   return environment.Environment(task, random_state=seed)
 
 
@@ -65,7 +68,8 @@ def load(name, **overrides):
   (default 6 s = 300 control steps; 10 s on a test apparatus); seed (int) or
   random_state; terrain (one of `arenas.TERRAINS`) and difficulty (a number
   in [0, 1] or a (low, high) range drawn per episode); min_reward (a step
-  reward below it ends the episode as a fall, for training; default off). `blind` and any task
+  reward below it ends the episode as a fall, for training; default off);
+  start, a callable(random_state, arena) -> (x, y, yaw) of the start pose. `blind` and any task
   given a terrain return a composer.Environment; a visual regimen without a
   terrain returns a `RegimenEnvironment` drawing each episode's terrain.
   """
@@ -73,7 +77,8 @@ def load(name, **overrides):
   seed = overrides.get("random_state", overrides.get("seed"))
   visual = name != "blind"
   kwargs = dict(command=overrides.get("command"), time_limit=overrides.get("time_limit"),
-                visual=visual, min_reward=overrides.get("min_reward"))
+                visual=visual, min_reward=overrides.get("min_reward"),
+                start=overrides.get("start"))
   if not visual or "terrain" in overrides:
     default_difficulty = 0.0 if not visual else regimens.DIFFICULTY_RANGE
     terrain = overrides.get("terrain", "flat")
@@ -89,5 +94,6 @@ def load(name, **overrides):
   def make(terrain, terrain_seed):
     command = kwargs["command"] if kwargs["command"] is not None else regimen.command_for(terrain)
     return _walking_env(terrain, terrain_seed, command=command, time_limit=kwargs["time_limit"],
-                        difficulty=difficulty, visual=True, min_reward=kwargs["min_reward"])
+                        difficulty=difficulty, visual=True, min_reward=kwargs["min_reward"],
+                        start=kwargs["start"])
   return regimen_environment.RegimenEnvironment(regimen, make, seed=seed)

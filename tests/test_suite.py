@@ -21,3 +21,13 @@ def test_all_tasks_load():
 def test_bad_input_raises_value_error(name, overrides, match):
   with pytest.raises(ValueError, match=match):
     cassie_suite.load(name, **overrides)
+
+
+def test_start_override_places_the_robot():
+  env = cassie_suite.load("blind", terrain="gap", difficulty=0.5,
+                          start=lambda random_state, arena: (arena.geometry.near_edge_x - 3.2, 0.1, 0.0))
+  env.reset()
+  pos = env.task.walker.pelvis_position(env.physics)
+  assert abs(pos[0] - 0.3) < 1e-9 and abs(pos[1] - 0.1) < 1e-9
+  with pytest.raises(ValueError, match="start must be a callable"):
+    cassie_suite.load("blind", start=(0, 0, 0))

@@ -280,13 +280,22 @@ class Walking(composer.Task):
     height = pelvis[2] - float(self._arena.height_at(pelvis[:2]))
     if termination.pelvis_too_low(height):
       return True, "pelvis_low"
-    ncon = physics.data.ncon
-    if ncon and termination.non_foot_contact(
-        physics.data.contact.geom[:ncon], self._is_robot_non_foot, self._is_terrain):
+    if self.non_foot_contact(physics):
       return True, "body_contact"
     if self._min_reward is not None and self._reward < self._min_reward:
       return True, "low_reward"
     return False, None
+
+  def non_foot_contact(self, physics):
+    """Name of a non-foot robot geom touching the terrain now, or ''."""
+    ncon = physics.data.ncon
+    if not ncon:
+      return ""
+    geom = termination.non_foot_contact(
+        physics.data.contact.geom[:ncon], self._is_robot_non_foot, self._is_terrain)
+    if geom is None:
+      return ""
+    return physics.model.id2name(geom, "geom") or f"geom {geom}"
 
   def get_reward(self, physics):
     return self._reward

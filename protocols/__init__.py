@@ -1,0 +1,16 @@
+"""Infant-style test procedures for Cassie controllers.
+
+Modules, in the order data flows through them:
+  procedures  the study's procedures as data, and each trial's seed.
+  geometry    the protocols' read-only view of an apparatus arena's geometry.
+  trial       one viewer-free trial: controller + scene -> record, footfalls.
+  footfalls   touchdown / lift-off events from foot contact forces.
+  outcomes    success, fall and time-out, defined once.
+  measures    the study's measures, defined once.
+  tables      the tidy CSV files (columns, crash-safe appends, reading).
+  run         `python -m protocols.run`: parallel, resumable trials.
+  figure      `python -m protocols.figure`: the study's 4 x 4 figure.
+  controllers naming, checksumming and loading the controllers under test.
+  manifest    manifest.json: definitions, versions, checksums, runs.
+  fake_world  a physics-free stand-in scene, for tests and dry runs.
+"""

@@ -1,0 +1,115 @@
+"""How a trial ends: success, fall or time-out, defined in one place.
+
+Checked after every control step, in this order (the first that holds ends
+the trial at once):
+  fall, 'pelvis_low': the pelvis is less than Criteria.fall_height above the
+    support surface directly beneath it (the same 0.6 m as the walking
+    task's termination).
+  fall, 'non_foot_contact': a body of the robot other than the feet touches
+    the terrain (the detail names the first such body or geom).
+  success, 'crossed': the pelvis is at least Criteria.success_distance
+    beyond the far edge of the obstacle region, over the landing, and
+    upright (pelvis z axis within Criteria.max_tilt_deg of vertical), within
+    the time limit.
+  timeout, 'time_limit': the procedure's time limit has passed.
+If the environment itself ends the episode before any of these (it should
+not, as the protocols' time limit is shorter than the task's), the outcome
+is 'fall' with reason 'task_terminated' when its discount is 0, otherwise
+'timeout' with reason 'task_time_limit'.
+
+Every ending records where and when: time (s), the pelvis's position, and
+the surface under the pelvis.
+"""
+import dataclasses
+import math
+
+OUTCOMES = ("success", "fall", "timeout")
+END_REASONS = {
+    "crossed": "success",
+    "pelvis_low": "fall",
+    "non_foot_contact": "fall",
+    "task_terminated": "fall",
+    "time_limit": "timeout",
+    "task_time_limit": "timeout",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Criteria:
+  """Thresholds of the outcome definitions (see the module docstring)."""
+  success_distance: float = 1.0  # m beyond the far edge, over the landing
+  max_tilt_deg: float = 30.0  # upright: pelvis z axis within this of vertical
+  fall_height: float = 0.6  # m, pelvis above the support beneath it
+
+  def as_dict(self):
+    return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class State:
+  """What the judge needs to know after one control step.
+
+  Attributes:
+    time: s since the trial started.
+    pelvis: (x, y, z) world position (m).
+    pelvis_up_z: z component of the pelvis's z axis (cosine of its tilt).
+    support_height: z of the support surface directly beneath the pelvis.
+    non_foot_contact: name of a non-foot robot body touching terrain, or ''.
+  """
+  time: float
+  pelvis: tuple
+  pelvis_up_z: float
+  support_height: float
+  non_foot_contact: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class Ending:
+  outcome: str
+  reason: str
+  time: float
+  x: float
+  y: float
+  z: float
+  surface: str
+  detail: str = ""
+
+
+def _ending(reason, state, apparatus, detail=""):
+  x, y, z = (float(v) for v in state.pelvis)
+  return Ending(END_REASONS[reason], reason, float(state.time), x, y, z,
+                str(apparatus.surface_at(x, y)), detail)
+
+
+def judge(state, apparatus, criteria, time_limit):
+  """The Ending decided by `state`, or None while the trial goes on."""
+  x, y, z = state.pelvis
+  if z - state.support_height < criteria.fall_height:
+    return _ending("pelvis_low", state, apparatus)
+  if state.non_foot_contact:
+    return _ending("non_foot_contact", state, apparatus, state.non_foot_contact)
+  upright = state.pelvis_up_z >= math.cos(math.radians(criteria.max_tilt_deg))
+  beyond = x >= apparatus.far_edge_x + criteria.success_distance
+  if (beyond and upright and state.time <= time_limit
+      and apparatus.surface_at(x, y) == "landing"):
+    return _ending("crossed", state, apparatus)
+  # Half a microsecond of slack: times are sums of float control steps.
+  if state.time >= time_limit - 5e-7:
+    return _ending("time_limit", state, apparatus)
+  return None
+
+
+def task_ending(state, apparatus, discount):
+  """The Ending when the environment ended the episode on its own."""
+  reason = "task_terminated" if discount == 0 else "task_time_limit"
+  return _ending(reason, state, apparatus)
+
+
+def definitions(criteria):
+  """The outcome definitions as data, for every run's manifest."""
+  return {
+      "criteria": criteria.as_dict(),
+      "order": ["pelvis_low", "non_foot_contact", "crossed", "time_limit"],
+      "end_reasons": END_REASONS,
+      "text": __doc__,
+  }

@@ -1,0 +1,133 @@
+"""The study's test procedures, as data.
+
+A Procedure says what the study's infant-style test does on one apparatus:
+difficulty levels evenly spread over [0, 1], a number of trials at each,
+where the robot starts (U[3, 3.5] m before the near edge, U[0, 0.25] m to
+the side of the apparatus's centre line, facing +x), the command (0.8 m/s
+straight ahead), the time limit and the outcome criteria. It is a variant
+of cassie_suite's walking task on the apparatus arena, not a second world.
+
+Each trial is seeded from (procedure name, apparatus, number of levels,
+level index, trial index) through numpy's SeedSequence, so any trial can be
+replayed alone, in any process. (The number of levels is part of a level's
+identity: level 1 of 11 is d = 0.1, of 101 it is d = 0.01.) Names enter the
+seed through SHA-256, never Python's salted hash(). The one seed gives the
+environment's random state and the start pose's draws.
+"""
+import dataclasses
+import hashlib
+from typing import Tuple
+
+import numpy as np
+
+from protocols import footfalls, outcomes
+
+NAMES = ("slopes", "dropoffs", "gaps", "bridges")
+APPARATUS = {"slopes": "slope", "dropoffs": "dropoff", "gaps": "gap", "bridges": "bridge"}
+# (levels, trials per level)
+SIZES = {"full": (101, 50), "quick": (11, 5)}
+DEFAULT_SIZE = "quick"
+# Enough for the longest trial: 3.5 m + 1.5 m of obstacle + 1 m at 0.8 m/s is
+# 7.5 s; twice that leaves room for a slow, hesitant crossing.
+TIME_LIMIT = 15.0
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialSpec:
+  """One trial, fully determined: everything needed to replay it."""
+  procedure: str
+  apparatus: str
+  num_levels: int
+  level_index: int
+  trial_index: int
+  difficulty: float
+  seed: int
+  start_distance: float  # m before the near edge (pelvis x = near - this)
+  lateral_offset: float  # m, pelvis y relative to the apparatus centre line
+  command: Tuple[float, float, float]
+  time_limit: float
+
+  @property
+  def key(self):
+    """Identity of the trial within one controller's results."""
+    return (self.procedure, self.apparatus, self.num_levels, self.level_index, self.trial_index)
+
+
+@dataclasses.dataclass(frozen=True)
+class Procedure:
+  """An infant-style test procedure on one apparatus (see the module)."""
+  name: str
+  apparatus: str
+  num_levels: int = SIZES["full"][0]
+  trials_per_level: int = SIZES["full"][1]
+  start_distance: Tuple[float, float] = (3.0, 3.5)
+  lateral_offset: Tuple[float, float] = (0.0, 0.25)
+  command: Tuple[float, float, float] = (0.8, 0.0, 0.0)
+  time_limit: float = TIME_LIMIT
+  criteria: outcomes.Criteria = outcomes.Criteria()
+  thresholds: footfalls.Thresholds = footfalls.Thresholds()
+
+  def __post_init__(self):
+    if self.num_levels < 1 or self.trials_per_level < 1:
+      raise ValueError("a procedure needs at least one level and one trial per level")
+
+  @property
+  def difficulties(self):
+    """The levels' difficulties, evenly spaced over [0, 1] (0 if one level)."""
+    if self.num_levels == 1:
+      return np.zeros(1)
+    return np.linspace(0.0, 1.0, self.num_levels)
+
+  @property
+  def num_trials(self):
+    return self.num_levels * self.trials_per_level
+
+  def trial_seed(self, level_index, trial_index):
+    """The trial's seed, a uint32 (what np.random.RandomState accepts)."""
+    entropy = [_word(self.name), _word(self.apparatus), self.num_levels, level_index, trial_index]
+    return int(np.random.SeedSequence(entropy).generate_state(1, np.uint32)[0])
+
+  def trial(self, level_index, trial_index):
+    """The TrialSpec of one trial."""
+    if not (0 <= level_index < self.num_levels and 0 <= trial_index < self.trials_per_level):
+      raise IndexError(f"no trial ({level_index}, {trial_index}) in {self.name}")
+    seed = self.trial_seed(level_index, trial_index)
+    rng = np.random.default_rng(seed)
+    start = float(rng.uniform(*self.start_distance))
+    lateral = float(rng.uniform(*self.lateral_offset))
+    return TrialSpec(self.name, self.apparatus, self.num_levels, level_index, trial_index,
+                     float(self.difficulties[level_index]), seed, start, lateral,
+                     tuple(self.command), self.time_limit)
+
+  def level_trials(self, level_index):
+    return [self.trial(level_index, t) for t in range(self.trials_per_level)]
+
+  def resized(self, num_levels=None, trials_per_level=None):
+    return dataclasses.replace(
+        self, num_levels=num_levels or self.num_levels,
+        trials_per_level=trials_per_level or self.trials_per_level)
+
+  def as_dict(self):
+    return dataclasses.asdict(self)
+
+
+def _word(text):
+  """A stable 64-bit integer from a string."""
+  return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "little")
+
+
+PROCEDURES = {name: Procedure(name, APPARATUS[name]) for name in NAMES}
+
+
+def get(name, size=DEFAULT_SIZE, levels=None, trials=None):
+  """A named procedure at a named size, optionally with levels / trials set.
+
+  Raises:
+    ValueError: for an unknown name or size.
+  """
+  if name not in PROCEDURES:
+    raise ValueError(f"unknown procedure {name!r}; choose from {NAMES}")
+  if size not in SIZES:
+    raise ValueError(f"unknown size {size!r}; choose from {tuple(SIZES)}")
+  num_levels, per_level = SIZES[size]
+  return PROCEDURES[name].resized(levels or num_levels, trials or per_level)

@@ -1,0 +1,326 @@
+"""`python -m protocols.run slopes|dropoffs|gaps|bridges|all`: run the study's trials.
+
+  python -m protocols.run slopes [--controllers controllers/blind,...]
+      [--size quick|full] [--levels N --trials M] [--workers K] [--out results/]
+
+Trials run in parallel over K worker processes (default: all cores), grouped
+by difficulty level so that each worker compiles one model per level. The
+run is resumable: trials.csv and footfalls.csv are append-only, each trial's
+rows synced to disk as it completes (protocols.tables); a rerun after any
+interruption, kill -9 included, repairs the files and runs only the trials
+that are missing. At the end it prints a summary per controller and
+difficulty band and draws the figure (protocols.figure).
+"""
+import argparse
+import dataclasses
+import importlib
+import math
+import multiprocessing
+import os
+import queue
+import sys
+import time
+import traceback
+from typing import Tuple
+
+from protocols import controllers as controllers_lib
+from protocols import manifest as manifest_lib
+from protocols import measures, procedures, tables, trial
+
+DEFAULT_BACKEND = "protocols.trial:make_world_scene"
+BANDS = 5
+
+
+@dataclasses.dataclass(frozen=True)
+class Chunk:
+  """Trials of one controller at one level: one scene (one compile) serves them."""
+  procedure: procedures.Procedure
+  controller: controllers_lib.ControllerRef
+  level_index: int
+  trial_indices: Tuple[int, ...]
+
+
+def plan(procedure_list, controller_refs, completed, workers=1):
+  """The chunks of trials not yet in `completed` (a set of tables.row_key's).
+
+  Levels are split in halves while there are fewer chunks than workers,
+  so that small runs still use every core.
+  """
+  chunks = []
+  for procedure in procedure_list:
+    for level in range(procedure.num_levels):
+      for ref in controller_refs:
+        missing = tuple(t for t in range(procedure.trials_per_level)
+                        if _key(procedure, level, ref.name, t) not in completed)
+        if missing:
+          chunks.append(Chunk(procedure, ref, level, missing))
+  while 0 < len(chunks) < workers and max(len(c.trial_indices) for c in chunks) > 1:
+    biggest = max(chunks, key=lambda c: len(c.trial_indices))
+    half = len(biggest.trial_indices) // 2
+    i = chunks.index(biggest)
+    chunks[i:i + 1] = [dataclasses.replace(biggest, trial_indices=biggest.trial_indices[:half]),
+                       dataclasses.replace(biggest, trial_indices=biggest.trial_indices[half:])]
+  return chunks
+
+
+def _key(procedure, level, controller, trial_index):
+  spec = dict(procedure=procedure.name, apparatus=procedure.apparatus,
+              levels=procedure.num_levels, level_index=level, controller=controller,
+              trial_index=trial_index)
+  return tables.row_key(spec)
+
+
+# --- Running chunks. -----------------------------------------------------------
+
+def _import(backend):
+  module, _, name = backend.partition(":")
+  return getattr(importlib.import_module(module), name)
+
+
+class _Worker:
+  """Runs chunks; keeps its controllers and its last scene."""
+
+  def __init__(self, backend):
+    self._make_scene = _import(backend)
+    self._controllers = {}
+    self._scene_key, self._scene = None, None
+
+  def run(self, chunk):
+    ref = chunk.controller
+    if ref.name not in self._controllers:
+      self._controllers[ref.name] = controllers_lib.load(ref)
+    controller = self._controllers[ref.name]
+    task = controllers_lib.task_name(controller)
+    key = (manifest_lib.procedure_key(chunk.procedure), chunk.level_index, task)
+    if key != self._scene_key:
+      self._scene = None  # free the old model before compiling the next
+      self._scene = self._make_scene(chunk.procedure, chunk.level_index, task)
+      self._scene_key = key
+    for trial_index in chunk.trial_indices:
+      spec = chunk.procedure.trial(chunk.level_index, trial_index)
+      yield trial.run_trial(self._scene, controller, spec, chunk.procedure, ref.name)
+
+
+def _die_with_parent(parent):
+  """Asks Linux to kill this worker if the runner dies (even by kill -9)."""
+  try:
+    import ctypes  # pylint: disable=import-outside-toplevel
+    import signal  # pylint: disable=import-outside-toplevel
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+  except (OSError, AttributeError):
+    pass  # not Linux: the parent check between trials still stops the worker
+  if os.getppid() != parent:
+    os._exit(1)
+
+
+def _worker_main(backend, tasks, results, parent):
+  _die_with_parent(parent)
+  try:
+    worker = _Worker(backend)
+    while True:
+      chunk = tasks.get()
+      if chunk is None:
+        break
+      for result in worker.run(chunk):
+        if os.getppid() != parent:
+          os._exit(1)
+        results.put(("result", result))
+    results.put(("done", None))
+  except BaseException:  # pylint: disable=broad-except
+    results.put(("error", traceback.format_exc()))
+
+
+def execute(chunks, backend, workers):
+  """Yields trial.TrialResult's as they complete, from `workers` processes."""
+  if workers <= 1 or len(chunks) <= 1:
+    worker = _Worker(backend)
+    for chunk in chunks:
+      yield from worker.run(chunk)
+    return
+  # One thread per worker: K workers already fill K cores.
+  for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(variable, "1")
+  os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
+                        "intra_op_parallelism_threads=1")
+  context = multiprocessing.get_context("spawn")  # fork and JAX do not mix
+  tasks, results = context.Queue(), context.Queue()
+  workers = min(workers, len(chunks))
+  for chunk in chunks:
+    tasks.put(chunk)
+  for _ in range(workers):
+    tasks.put(None)
+  processes = [context.Process(target=_worker_main, daemon=True,
+                               args=(backend, tasks, results, os.getpid()))
+               for _ in range(workers)]
+  for process in processes:
+    process.start()
+  try:
+    finished = 0
+    while finished < workers:
+      try:
+        kind, payload = results.get(timeout=1.0)
+      except queue.Empty:
+        dead = [p.exitcode for p in processes if p.exitcode not in (None, 0)]
+        if dead:
+          raise RuntimeError(f"a trial worker died (exit code {dead[0]})") from None
+        continue
+      if kind == "error":
+        raise RuntimeError(f"a trial worker failed:\n{payload}")
+      if kind == "done":
+        finished += 1
+      else:
+        yield payload
+  finally:
+    for process in processes:
+      if process.is_alive():
+        process.terminate()
+    for process in processes:
+      process.join(timeout=10)
+
+
+# --- Progress and summary. ------------------------------------------------------
+
+def _duration(seconds):
+  if not math.isfinite(seconds):
+    return "?"
+  seconds = int(round(seconds))
+  hours, rest = divmod(seconds, 3600)
+  return f"{hours}h{rest // 60:02d}m" if hours else f"{rest // 60}m{rest % 60:02d}s"
+
+
+class Progress:
+  """A one-line progress bar: trials done, trials/s, time left."""
+
+  def __init__(self, total, done, stream=sys.stderr, enabled=True):
+    self.total, self.done, self._new = total, done, 0
+    self._stream, self._enabled = stream, enabled
+    self._started = self._shown = time.monotonic()
+    self._tty = hasattr(stream, "isatty") and stream.isatty()
+    self._show(force=True)
+
+  def text(self):
+    elapsed = time.monotonic() - self._started
+    rate = self._new / elapsed if elapsed > 0 and self._new else math.nan
+    left = (self.total - self.done) / rate if rate > 0 else math.nan
+    filled = int(30 * self.done / self.total) if self.total else 30
+    return (f"[{'#' * filled}{'.' * (30 - filled)}] {self.done}/{self.total} trials"
+            f" | {rate:.2f} trials/s | left {_duration(left)}")
+
+  def advance(self):
+    self.done += 1
+    self._new += 1
+    self._show()
+
+  def _show(self, force=False):
+    now = time.monotonic()
+    if not self._enabled or not (force or now - self._shown >= (0.2 if self._tty else 10)):
+      return
+    self._shown = now
+    self._stream.write(("\r" if self._tty else "") + self.text() + ("" if self._tty else "\n"))
+    self._stream.flush()
+
+  def close(self):
+    self._show(force=True)
+    if self._enabled and self._tty:
+      self._stream.write("\n")
+
+
+def _mean(values):
+  finite = [v for v in values if math.isfinite(v)]
+  return sum(finite) / len(finite) if finite else math.nan
+
+
+def summary(rows, bands=BANDS):
+  """A text table per procedure, controller and difficulty band."""
+  lines = [f"{'procedure':<10} {'controller':<18} {'difficulty':<10} {'trials':>6} "
+           f"{'success % [95% CI]':>19} {'on/over m/s':>11} {'last 2 m/s':>10} "
+           f"{'placement m':>11}"]
+  groups = {}
+  for row in rows:
+    band = min(int(row["difficulty"] * bands), bands - 1)
+    groups.setdefault((row["procedure"], row["controller"], band), []).append(row)
+  for (procedure, controller, band), members in sorted(groups.items()):
+    rate = measures.success_rate(r["outcome"] for r in members)
+    span = f"{band / bands:.1f}-{(band + 1) / bands:.1f}"
+    lines.append(
+        f"{procedure:<10} {controller[:18]:<18} {span:<10} {rate.trials:>6} "
+        f"{f'{100 * rate.rate:5.1f} [{100 * rate.lo:3.0f},{100 * rate.hi:4.0f}]':>19} "
+        f"{_mean([r['speed_on_obstacle'] for r in members]):>11.3f} "
+        f"{_mean([r['approach_speed'] for r in members]):>10.3f} "
+        f"{_mean([r['last_step_placement'] for r in members]):>11.3f}")
+  return "\n".join(lines)
+
+
+# --- The command. -----------------------------------------------------------------
+
+def run(procedure_list, controller_refs, out, workers, backend=DEFAULT_BACKEND,
+        progress=True, argv=None):
+  """Runs every missing trial; returns the trial rows of these procedures and controllers."""
+  results = tables.Results(out)
+  completed = results.open()
+  manifest_lib.update(os.path.join(out, "manifest.json"),
+                      manifest_lib.build(procedure_list, controller_refs, backend, argv))
+  chunks = plan(procedure_list, controller_refs, completed, workers)
+  total = sum(p.num_trials for p in procedure_list) * len(controller_refs)
+  bar = Progress(total, total - sum(len(c.trial_indices) for c in chunks), enabled=progress)
+  try:
+    for result in execute(chunks, backend, workers):
+      results.record(result)
+      bar.advance()
+  finally:
+    bar.close()
+  wanted = {(p.name, p.num_levels) for p in procedure_list}
+  names = {r.name for r in controller_refs}
+  return [r for r in tables.read_trials(results.trials.path)
+          if (r["procedure"], r["levels"]) in wanted and r["controller"] in names]
+
+
+def _parser():
+  parser = argparse.ArgumentParser(prog="python -m protocols.run",
+                                   description=__doc__.split("\n")[0])
+  parser.add_argument("procedure", choices=procedures.NAMES + ("all",))
+  parser.add_argument("--controllers", help="comma-separated controller directories or "
+                      "scripted:zero (default: every directory in controllers/)")
+  parser.add_argument("--size", choices=tuple(procedures.SIZES), default=procedures.DEFAULT_SIZE,
+                      help="quick: 11 levels x 5 trials; full: the study's 101 x 50")
+  parser.add_argument("--levels", type=int, help="number of difficulty levels (overrides --size)")
+  parser.add_argument("--trials", type=int, help="trials per level (overrides --size)")
+  parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+  parser.add_argument("--out", default="results")
+  parser.add_argument("--backend", default=DEFAULT_BACKEND,
+                      help="module:function making a scene per level (default: the world; "
+                      "protocols.fake_world:make_scene is a physics-free stand-in)")
+  parser.add_argument("--no-figure", action="store_true")
+  parser.add_argument("--quiet", action="store_true", help="no progress bar")
+  return parser
+
+
+def main(argv=None):
+  argv = sys.argv[1:] if argv is None else argv
+  parser = _parser()
+  args = parser.parse_args(argv)
+  for flag in ("levels", "trials", "workers"):
+    value = getattr(args, flag)
+    if value is not None and value < 1:
+      parser.error(f"--{flag} must be at least 1")
+  names = procedures.NAMES if args.procedure == "all" else (args.procedure,)
+  procedure_list = [procedures.get(n, args.size, args.levels, args.trials) for n in names]
+  try:
+    refs = controllers_lib.resolve(args.controllers.split(",") if args.controllers else None)
+    rows = run(procedure_list, refs, args.out, args.workers, args.backend,
+               progress=not args.quiet, argv=["protocols.run"] + list(argv))
+  except ValueError as error:
+    parser.exit(2, f"protocols.run: {error}\n")
+  except KeyboardInterrupt:
+    parser.exit(130, "\nprotocols.run: interrupted; completed trials are saved, "
+                "rerun the same command to resume\n")
+  print(summary(rows))
+  if not args.no_figure:
+    from protocols import figure  # pylint: disable=import-outside-toplevel
+    for path in figure.draw(args.out):
+      print(f"figure: {path}")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,227 @@
+"""The tidy tables: trials.csv (one row per trial), footfalls.csv (one row per footfall).
+
+Both files are append-only and crash-safe. Each append is one os.write of
+whole lines followed by fsync, so after a crash (even kill -9) a file holds
+complete rows plus at most one partially written last line; `repair`
+detects and drops that line before anything is appended again. A trial is
+complete when its row is in trials.csv. Its footfall rows are written (and
+synced) just before it, so footfalls whose trial row never made it are
+orphans, which `drop_orphans` removes on restart: nothing is lost, repeated
+or duplicated.
+"""
+import csv
+import io
+import math
+import os
+
+from protocols import measures
+
+TRIAL_COLUMNS = (
+    "procedure", "apparatus", "levels", "level_index", "difficulty", "natural_value",
+    "natural_unit", "controller", "trial_index", "seed", "start_distance", "lateral_offset",
+    "outcome", "end_reason", "end_detail", "end_time", "end_x", "end_y", "end_z",
+    "end_surface", "footfall_count", "control_steps") + measures.COLUMNS
+FOOTFALL_COLUMNS = (
+    "procedure", "apparatus", "levels", "level_index", "difficulty", "controller",
+    "trial_index", "footfall_index", "foot", "initial", "touchdown_time", "liftoff_time",
+    "x", "y", "z", "toe_x", "toe_to_near_edge", "walkway_margin", "surface", "label",
+    "steps_from_edge")
+KEY_COLUMNS = ("procedure", "apparatus", "levels", "level_index", "controller", "trial_index")
+
+
+def _text(value):
+  """A cell: floats at full precision (repr), NaN and None as ''."""
+  if value is None or (isinstance(value, float) and math.isnan(value)):
+    return ""
+  if isinstance(value, bool):
+    return str(int(value))
+  if isinstance(value, float):
+    return repr(value)
+  return str(value)
+
+
+def row_key(row):
+  """The trial key of a row of either table (all strings)."""
+  return tuple(_text(row[c]) for c in KEY_COLUMNS)
+
+
+def trial_row(result):
+  """The trials.csv row (dict) of a trial.TrialResult."""
+  spec, ending, apparatus = result.spec, result.ending, result.apparatus
+  row = dict(
+      procedure=spec.procedure, apparatus=spec.apparatus, levels=spec.num_levels,
+      level_index=spec.level_index, difficulty=spec.difficulty,
+      natural_value=apparatus.natural_value, natural_unit=apparatus.natural_unit,
+      controller=result.controller, trial_index=spec.trial_index, seed=spec.seed,
+      start_distance=spec.start_distance, lateral_offset=spec.lateral_offset,
+      outcome=ending.outcome, end_reason=ending.reason, end_detail=ending.detail,
+      end_time=ending.time, end_x=ending.x, end_y=ending.y, end_z=ending.z,
+      end_surface=ending.surface, footfall_count=len(result.footfalls),
+      control_steps=result.control_steps)
+  row.update(result.measures)
+  return row
+
+
+def footfall_rows(result):
+  """The footfalls.csv rows (dicts) of a trial.TrialResult."""
+  spec = result.spec
+  rows = []
+  for i, f in enumerate(result.footfalls):
+    rows.append(dict(
+        procedure=spec.procedure, apparatus=spec.apparatus, levels=spec.num_levels,
+        level_index=spec.level_index, difficulty=spec.difficulty, controller=result.controller,
+        trial_index=spec.trial_index, footfall_index=i, foot=f.foot, initial=f.initial,
+        touchdown_time=f.touchdown_time, liftoff_time=f.liftoff_time, x=f.x, y=f.y, z=f.z,
+        toe_x=f.toe_x, toe_to_near_edge=f.toe_x - result.apparatus.near_edge_x,
+        walkway_margin=result.apparatus.walkway_margin(f.y),
+        surface=f.surface, label=f.label, steps_from_edge=f.steps_from_edge))
+  return rows
+
+
+class AppendOnlyCsv:
+  """A CSV file with a fixed header, appended to in whole, synced lines."""
+
+  def __init__(self, path, columns):
+    self.path = path
+    self.columns = tuple(columns)
+
+  def _line(self, values):
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerow(values)
+    return buffer.getvalue()
+
+  def repair(self):
+    """Creates the file with its header, or drops a partial last line.
+
+    Returns the number of bytes dropped.
+    Raises:
+      ValueError: if the header is not this table's, or a row before the
+        last has the wrong number of fields (not a crash: corruption).
+    """
+    header = self._line(self.columns).encode()
+    if not os.path.exists(self.path) or os.path.getsize(self.path) == 0:
+      self._write_new(header)
+      return 0
+    with open(self.path, "rb") as f:
+      data = f.read()
+    keep = data.rfind(b"\n") + 1  # whole lines only
+    if keep < len(header):  # not even the header survived
+      self._write_new(header)
+      return len(data)
+    if not data.startswith(header):
+      raise ValueError(f"{self.path}: header is not {', '.join(self.columns)}; "
+                       "these results were written by another version: use another --out")
+    lines = data[len(header):keep].decode().splitlines()
+    for number, fields in enumerate(csv.reader(lines), start=2):
+      if len(fields) != len(self.columns):
+        if number - 1 == len(lines):  # a torn last line that ended in a newline
+          keep -= len(lines[-1].encode()) + 1
+        else:
+          raise ValueError(f"{self.path}: line {number} has {len(fields)} fields, "
+                           f"expected {len(self.columns)}")
+    if keep < len(data):
+      with open(self.path, "r+b") as f:
+        f.truncate(keep)
+        os.fsync(f.fileno())
+    return len(data) - keep
+
+  def _write_new(self, header):
+    self._atomic_write(header)
+
+  def _atomic_write(self, data):
+    temporary = self.path + ".tmp"
+    with open(temporary, "wb") as f:
+      f.write(data)
+      f.flush()
+      os.fsync(f.fileno())
+    os.replace(temporary, self.path)
+    _sync_directory(os.path.dirname(os.path.abspath(self.path)))
+
+  def rows(self):
+    """Every row, as dicts of strings."""
+    with open(self.path, newline="") as f:
+      yield from csv.DictReader(f)
+
+  def append(self, rows):
+    """Appends rows (dicts) as one write, then flushes them to disk."""
+    if not rows:
+      return
+    data = "".join(self._line([_text(r[c]) for c in self.columns]) for r in rows).encode()
+    fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+    try:
+      view = memoryview(data)
+      while view:
+        view = view[os.write(fd, view):]
+      os.fsync(fd)
+    finally:
+      os.close(fd)
+
+  def keep_only(self, keep):
+    """Rewrites the file atomically with the rows for which keep(row) holds.
+
+    Returns the number of rows dropped."""
+    kept, dropped = [self._line(self.columns)], 0
+    for row in self.rows():
+      if keep(row):
+        kept.append(self._line([row[c] for c in self.columns]))
+      else:
+        dropped += 1
+    if dropped:
+      self._atomic_write("".join(kept).encode())
+    return dropped
+
+
+def _sync_directory(path):
+  fd = os.open(path, os.O_RDONLY)
+  try:
+    os.fsync(fd)
+  finally:
+    os.close(fd)
+
+
+class Results:
+  """The two tables of one results directory."""
+
+  def __init__(self, directory):
+    os.makedirs(directory, exist_ok=True)
+    self.directory = directory
+    self.trials = AppendOnlyCsv(os.path.join(directory, "trials.csv"), TRIAL_COLUMNS)
+    self.footfalls = AppendOnlyCsv(os.path.join(directory, "footfalls.csv"), FOOTFALL_COLUMNS)
+
+  def open(self):
+    """Repairs both files after a crash; returns the set of completed trial keys."""
+    self.trials.repair()
+    self.footfalls.repair()
+    completed = set()
+    for row in self.trials.rows():
+      key = row_key(row)
+      if key in completed:
+        raise ValueError(f"{self.trials.path}: trial {key} is there twice")
+      completed.add(key)
+    self.footfalls.keep_only(lambda row: row_key(row) in completed)
+    return completed
+
+  def record(self, result):
+    """Writes one trial: its footfalls first, then the row that completes it."""
+    self.footfalls.append(footfall_rows(result))
+    self.trials.append([trial_row(result)])
+
+
+def read_trials(path):
+  """trials.csv as a list of dicts with numbers parsed ('' -> NaN)."""
+  text = {"procedure", "apparatus", "natural_unit", "controller", "outcome", "end_reason",
+          "end_detail", "end_surface"}
+  integer = {"levels", "level_index", "trial_index", "seed", "footfall_count", "control_steps"}
+  rows = []
+  with open(path, newline="") as f:
+    for row in csv.DictReader(f):
+      parsed = {}
+      for column, value in row.items():
+        if column in text:
+          parsed[column] = value
+        elif column in integer:
+          parsed[column] = int(value)
+        else:
+          parsed[column] = float(value) if value != "" else math.nan
+      rows.append(parsed)
+  return rows

@@ -1,0 +1,182 @@
+"""One trial, viewer-free: a controller walks one scene until the outcome is decided.
+
+A scene is the environment side of a trial, injected so that the trial does
+not care whether it is cassie_suite's world (WorldScene) or a stand-in
+(protocols.fake_world). A scene has:
+  apparatus: a geometry.Apparatus of the current difficulty;
+  control_timestep: s per control step;
+  begin(spec) -> dm_env.TimeStep: seeds and resets for TrialSpec `spec`,
+    the robot standing spec.start_distance before the near edge and
+    spec.lateral_offset to the side of the centre line, facing +x;
+  step(action) -> dm_env.TimeStep;
+  sample() -> Sample: what the measures and the judge need, now.
+A scene factory, make_scene(procedure, level_index, task_name) -> scene, is
+called once per difficulty level (one MJCF compile per level).
+
+A controller has reset() and act(timestep) -> action (agents.load_controller
+returns one; protocols.controllers has scripted ones).
+"""
+import dataclasses
+import math
+import time
+from typing import Tuple
+
+import numpy as np
+
+from protocols import geometry
+from protocols import footfalls as footfalls_lib
+from protocols import measures, outcomes, procedures
+
+
+@dataclasses.dataclass(frozen=True)
+class Sample:
+  """The robot after one control step (world frame, SI units)."""
+  time: float
+  pelvis: np.ndarray  # (3,)
+  pelvis_up_z: float
+  support_height: float  # support surface directly beneath the pelvis
+  foot_force: np.ndarray  # (2,) contact-force magnitude, left and right (N)
+  foot_position: np.ndarray  # (2, 3) foot centres
+  toe_x: np.ndarray  # (2,) x of each toe
+  non_foot_contact: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialResult:
+  spec: procedures.TrialSpec
+  controller: str
+  apparatus: geometry.Apparatus
+  ending: outcomes.Ending
+  measures: dict
+  footfalls: Tuple[footfalls_lib.Footfall, ...]
+  control_steps: int
+  wall_time: float
+
+
+def run_trial(scene, controller, spec, procedure, controller_name=""):
+  """Runs one trial to its end and measures it.
+
+  The trial stops at the first control step whose state decides the outcome
+  (outcomes.judge), or when the environment ends the episode itself.
+  """
+  started = time.perf_counter()
+  timestep = scene.begin(spec)
+  controller.reset()
+  samples = [scene.sample()]
+  ending = None
+  # The judge ends a trial at the time limit; the bound is a safety net.
+  max_steps = int(math.ceil(spec.time_limit / scene.control_timestep)) + 10
+  for _ in range(max_steps):
+    timestep = scene.step(controller.act(timestep))
+    samples.append(scene.sample())
+    state = _state(samples[-1])
+    ending = outcomes.judge(state, scene.apparatus, procedure.criteria, spec.time_limit)
+    if ending is None and timestep.last():
+      ending = outcomes.task_ending(state, scene.apparatus, timestep.discount)
+    if ending is not None:
+      break
+  if ending is None:
+    raise RuntimeError(f"trial {spec.key} ran {max_steps} steps past its time limit")
+  return _measure(samples, ending, scene.apparatus, spec, procedure, controller_name, started)
+
+
+def _state(sample):
+  return outcomes.State(sample.time, tuple(sample.pelvis), sample.pelvis_up_z,
+                        sample.support_height, sample.non_foot_contact)
+
+
+def _measure(samples, ending, apparatus, spec, procedure, controller_name, started):
+  times = np.array([s.time for s in samples])
+  pelvis = np.array([s.pelvis for s in samples])
+  events = footfalls_lib.detect(
+      times, np.array([s.foot_force for s in samples]),
+      np.array([s.foot_position for s in samples]), np.array([s.toe_x for s in samples]),
+      apparatus, procedure.thresholds,
+      pelvis_reached_edge=bool(pelvis[:, 0].max() >= apparatus.near_edge_x))
+  values = measures.trial_measures(measures.Trajectory(times, pelvis), events, apparatus)
+  return TrialResult(spec, controller_name, apparatus, ending, values, tuple(events),
+                     len(samples) - 1, time.perf_counter() - started)
+
+
+# --- cassie_suite's world. -----------------------------------------------------
+
+class WorldScene:
+  """A cassie_suite environment on a test apparatus, as a scene.
+
+  Needs from the world: cassie_suite.load(task, terrain=, difficulty=,
+  command=, time_limit=, start=callable(random_state, arena) -> (x, y, yaw)),
+  env.task.arena (an apparatus arena: geometry, height_at) and
+  env.task.walker with pelvis_position, pelvis_quaternion,
+  toe_heel_positions, the observables foot_positions and foot_contact_forces
+  (2 x 3 values each), indices['collision_geoms'], indices['foot_geoms'] and
+  mjcf_model.
+  """
+
+  def __init__(self, make_env):
+    """make_env(start) builds the environment, `start` being its start-pose callable."""
+    self._spec = None
+    self._env = make_env(self._start_pose)
+    self._task = self._env.task
+    self._walker = self._task.walker
+    # A first reset compiles the model, so that every trial's reset, in a run
+    # or replayed alone, starts from the same compiled, reset environment.
+    self._env.reset()
+    self.control_timestep = float(self._env.control_timestep())
+    self.apparatus = geometry.from_arena(self._task.arena)
+    # The walker's declared observables, bound once: the model is compiled
+    # once per scene, so the physics they read stays the same.
+    observables = self._walker.observables
+    self._foot_forces = observables.foot_contact_forces.observation_callable(self._env.physics)
+    self._foot_positions = observables.foot_positions.observation_callable(self._env.physics)
+
+  @property
+  def env(self):
+    return self._env
+
+  def _start_pose(self, random_state, arena):
+    del random_state
+    if self._spec is None:  # the compiling reset: any valid pose will do
+      return 0.0, 0.0, 0.0
+    layout = geometry.from_arena(arena)
+    return (layout.near_edge_x - self._spec.start_distance,
+            layout.centre_y + self._spec.lateral_offset, 0.0)
+
+  def begin(self, spec):
+    self._spec = spec
+    self._env.random_state.seed(spec.seed)
+    timestep = self._env.reset()
+    self.apparatus = geometry.from_arena(self._task.arena)
+    return timestep
+
+  def step(self, action):
+    return self._env.step(action)
+
+  def sample(self):
+    physics, walker = self._env.physics, self._walker
+    pelvis = walker.pelvis_position(physics)
+    _, x, y, _ = walker.pelvis_quaternion(physics)
+    return Sample(
+        time=float(physics.data.time), pelvis=pelvis,
+        pelvis_up_z=float(1.0 - 2.0 * (x * x + y * y)),
+        support_height=float(self._task.arena.height_at(pelvis[:2])),
+        foot_force=np.linalg.norm(np.reshape(self._foot_forces(), (2, 3)), axis=1),
+        foot_position=np.reshape(self._foot_positions(), (2, 3)).copy(),
+        toe_x=walker.toe_heel_positions(physics)[:, 0, 0],
+        non_foot_contact=self._task.non_foot_contact(physics))
+
+
+def make_world_scene(procedure, level_index, task_name="blind"):
+  """The world's scene for one level of `procedure` (one MJCF compile)."""
+  import cassie_suite  # pylint: disable=import-outside-toplevel
+
+  difficulty = float(procedure.difficulties[level_index])
+  # The protocols' judge ends the trial at its own time limit; the task's own
+  # limit is a little later so that it never ends first.
+  time_limit = procedure.time_limit + 1.0
+
+  def make_env(start):
+    return cassie_suite.load(task_name, terrain=procedure.apparatus, difficulty=difficulty,
+                             command=tuple(procedure.command), time_limit=time_limit,
+                             start=start)
+
+  return WorldScene(make_env)

@@ -1,0 +1,78 @@
+"""Crash-safe append-only tables: torn lines, orphans, headers."""
+import pytest
+
+from protocols import tables
+
+
+def _table(tmp_path):
+  table = tables.AppendOnlyCsv(str(tmp_path / "t.csv"), ("a", "b"))
+  table.repair()
+  return table
+
+
+def test_new_file_gets_its_header_and_rows_round_trip(tmp_path):
+  table = _table(tmp_path)
+  table.append([{"a": 1, "b": 0.1}, {"a": "x,y", "b": float("nan")}])
+  assert list(table.rows()) == [{"a": "1", "b": "0.1"}, {"a": "x,y", "b": ""}]
+
+
+def test_a_torn_last_line_is_dropped(tmp_path):
+  table = _table(tmp_path)
+  table.append([{"a": 1, "b": 2}])
+  with open(table.path, "a") as f:
+    f.write("3,")  # killed mid-write
+  assert table.repair() == 2
+  table.append([{"a": 5, "b": 6}])
+  assert [r["a"] for r in table.rows()] == ["1", "5"]
+
+
+def test_a_short_last_line_ending_in_newline_is_dropped(tmp_path):
+  table = _table(tmp_path)
+  with open(table.path, "a") as f:
+    f.write("1,2\n3\n")
+  table.repair()
+  assert [r["a"] for r in table.rows()] == ["1"]
+
+
+def test_corruption_before_the_last_line_raises(tmp_path):
+  table = _table(tmp_path)
+  with open(table.path, "a") as f:
+    f.write("3\n1,2\n")
+  with pytest.raises(ValueError, match="line 2"):
+    table.repair()
+
+
+def test_a_torn_header_is_rewritten_and_a_foreign_header_refused(tmp_path):
+  path = tmp_path / "t.csv"
+  path.write_text("a")
+  table = tables.AppendOnlyCsv(str(path), ("a", "b"))
+  table.repair()
+  assert path.read_text() == "a,b\n"
+  path.write_text("x,y\n")
+  with pytest.raises(ValueError, match="header"):
+    table.repair()
+
+
+def test_keep_only_rewrites_without_the_dropped_rows(tmp_path):
+  table = _table(tmp_path)
+  table.append([{"a": i, "b": i} for i in range(4)])
+  assert table.keep_only(lambda r: int(r["a"]) % 2 == 0) == 2
+  assert [r["a"] for r in table.rows()] == ["0", "2"]
+
+
+def test_results_open_drops_orphan_footfalls_and_refuses_duplicates(tmp_path):
+  results = tables.Results(str(tmp_path))
+  assert results.open() == set()
+  key = dict(procedure="gaps", apparatus="gap", levels=2, level_index=0, controller="c")
+  done = dict(key, trial_index=0, **{c: "" for c in tables.TRIAL_COLUMNS if c not in key
+                                     and c != "trial_index"})
+  results.trials.append([done])
+  footfall = {c: "" for c in tables.FOOTFALL_COLUMNS}
+  footfall.update(key)
+  results.footfalls.append([dict(footfall, trial_index=0), dict(footfall, trial_index=1)])
+  completed = results.open()
+  assert completed == {("gaps", "gap", "2", "0", "c", "0")}
+  assert [r["trial_index"] for r in results.footfalls.rows()] == ["0"]
+  results.trials.append([done])
+  with pytest.raises(ValueError, match="twice"):
+    results.open()

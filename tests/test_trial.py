@@ -1,0 +1,110 @@
+"""One trial: stops when decided, measures what the scene did; world if present."""
+import dataclasses
+import math
+
+import dm_env
+import numpy as np
+import pytest
+
+from protocols import geometry, controllers, fake_world, procedures, trial
+
+GAP = geometry.Apparatus("gap", 0.0, 0.2)
+
+
+class StandingScene:
+  """Stands still, both feet down; optionally the environment ends at a step."""
+
+  control_timestep = 0.02
+  apparatus = GAP
+
+  def __init__(self, end_at=None, discount=0.0):
+    self._end_at, self._discount = end_at, discount
+
+  def begin(self, spec):
+    self._steps, self._x = 0, -spec.start_distance
+    return dm_env.restart({})
+
+  def step(self, action):
+    assert np.shape(action) == (10,)
+    self._steps += 1
+    if self._steps == self._end_at:
+      return dm_env.termination(0.0, {}) if self._discount == 0 else dm_env.truncation(0.0, {})
+    return dm_env.transition(0.0, {})
+
+  def sample(self):
+    feet = np.array([[self._x, 0.1, 0.0], [self._x, -0.1, 0.0]])
+    return trial.Sample(self._steps * 0.02, np.array([self._x, 0.0, 0.9]), 1.0, 0.0,
+                        np.array([300.0, 300.0]), feet, feet[:, 0] + 0.06)
+
+
+def _spec(procedure, **changes):
+  return dataclasses.replace(procedure.trial(0, 0), **changes)
+
+
+def test_a_standing_robot_times_out_at_the_time_limit():
+  procedure = procedures.get("gaps", levels=1, trials=1)
+  result = trial.run_trial(StandingScene(), controllers.ZeroController(),
+                           _spec(procedure, time_limit=1.0), procedure, "zero")
+  assert (result.ending.outcome, result.ending.reason) == ("timeout", "time_limit")
+  assert result.control_steps == 50
+  assert [f.initial for f in result.footfalls] == [True, True]
+  assert math.isnan(result.measures["speed_on_obstacle"])
+
+
+def test_the_environment_ending_first_is_recorded():
+  procedure = procedures.get("gaps", levels=1, trials=1)
+  result = trial.run_trial(StandingScene(end_at=3), controllers.ZeroController(),
+                           procedure.trial(0, 0), procedure)
+  assert (result.ending.outcome, result.ending.reason, result.control_steps) == (
+      "fall", "task_terminated", 3)
+  result = trial.run_trial(StandingScene(end_at=3, discount=1.0), controllers.ZeroController(),
+                           procedure.trial(0, 0), procedure)
+  assert result.ending.reason == "task_time_limit"
+
+
+def test_a_trial_stops_as_soon_as_it_succeeds():
+  procedure = procedures.get("gaps", levels=2, trials=1)
+  spec = procedure.trial(0, 0)  # d = 0: the stand-in walks across
+  result = trial.run_trial(fake_world.make_scene(procedure, 0), controllers.ZeroController(),
+                           spec, procedure, "zero")
+  assert result.ending.outcome == "success"
+  # Pelvis from -start at 0.8 m/s; success at x >= far edge (0) + 1 m.
+  expected = math.ceil((spec.start_distance + 1.0) / 0.8 / 0.02 - 1e-9)
+  assert result.control_steps == expected
+  assert result.measures["approach_speed"] == pytest.approx(0.8)
+  assert result.controller == "zero"
+
+
+def test_a_trial_replays_exactly_from_its_spec():
+  procedure = procedures.get("bridges", levels=3, trials=2)
+  scene = fake_world.make_scene(procedure, 1)
+  first = [trial.run_trial(scene, controllers.ZeroController(), procedure.trial(1, t), procedure)
+           for t in range(2)]
+  alone = trial.run_trial(fake_world.make_scene(procedure, 1), controllers.ZeroController(),
+                          procedure.trial(1, 1), procedure)
+  assert dataclasses.replace(alone, wall_time=0) == dataclasses.replace(first[1], wall_time=0)
+
+
+def _world_scene(procedure, level):
+  """The world's scene, or a skip naming what the world does not offer yet."""
+  cassie_suite = pytest.importorskip("cassie_suite")
+  try:
+    return trial.make_world_scene(procedure, level)
+  except (ValueError, TypeError, AttributeError) as error:
+    pytest.skip(f"the world cannot host {procedure.apparatus} trials yet: {error}")
+
+
+def test_a_world_trial_starts_where_asked_and_replays():
+  procedure = dataclasses.replace(procedures.get("gaps", levels=3, trials=2), time_limit=1.0)
+  scene = _world_scene(procedure, 1)
+  spec = procedure.trial(1, 1)
+  scene.begin(spec)
+  pelvis = scene.sample().pelvis
+  assert pelvis[0] == pytest.approx(scene.apparatus.near_edge_x - spec.start_distance, abs=1e-6)
+  assert pelvis[1] == pytest.approx(scene.apparatus.centre_y + spec.lateral_offset, abs=1e-6)
+  zero = controllers.ZeroController()
+  in_run = [trial.run_trial(scene, zero, procedure.trial(1, t), procedure) for t in (0, 1)][1]
+  alone = trial.run_trial(_world_scene(procedure, 1), zero, spec, procedure)
+  assert dataclasses.replace(alone, wall_time=0) == dataclasses.replace(in_run, wall_time=0)
+  assert in_run.ending.outcome in ("fall", "timeout")
+  assert in_run.footfalls and in_run.footfalls[0].initial

@@ -61,12 +61,26 @@ class TerrainArena(composer.Arena):
   """A composer Arena with a difficulty in [0, 1] and exact geometry."""
 
   terrain_name = "abstract"
+  # The terrain is laid out ahead of the start along +x, so episodes start
+  # facing +x; on ground that is the same in every direction (flat) the
+  # start heading is random.
+  laid_out_along_x = True
 
-  def _build(self, name=None, difficulty=0.0):
+  def _build(self, name=None, difficulty=0.0, seed=0):
+    """Builds the MJCF at `difficulty`; random terrains draw their compiled
+    layout from `seed`, so `height_at` holds before any `regenerate`."""
     super()._build(name=name or self.terrain_name)
     self._difficulty = check_difficulty(difficulty)
+    self._build_seed = seed
     self.mjcf_model.visual.headlight.set_attributes(
         ambient=[0.4, 0.4, 0.4], diffuse=[0.6, 0.6, 0.6], specular=[0.1, 0.1, 0.1])
+    self.mjcf_model.asset.add("texture", name="sky", type="skybox", builtin="gradient",
+                              rgb1=[0.55, 0.65, 0.78], rgb2=[0.12, 0.14, 0.18],
+                              width=64, height=64)
+    # A low sun from the side, so that edges and steps show in pictures.
+    self.mjcf_model.worldbody.add("light", name="sun", directional=True, pos=[0, 0, 20],
+                                  dir=[0.35, 0.6, -1.0], diffuse=[0.45, 0.45, 0.45],
+                                  specular=[0.1, 0.1, 0.1], castshadow=False)
     self._build_terrain()
 
   def _build_terrain(self):

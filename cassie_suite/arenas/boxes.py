@@ -5,10 +5,13 @@ will not recompute: each geom's bounding sphere (`geom_rbound`) and local box
 (`geom_aabb`), and the bounding-volume hierarchy of every body
 (`bvh_aabb`). The world body is paired with every robot body without a
 broadphase test, and its geoms are then culled with that hierarchy, so a box
-moved without refitting the hierarchy is silently passed through. `BoxPool`
-keeps the per-geom bounds right and `refit_world_bvh` refits the world
-body's hierarchy; the tests drop bodies on moved boxes to check this.
+moved without refitting the hierarchy is silently passed through. The
+compiler also marks geoms compiled unrotated as sharing the world's
+orientation, after which kinematics ignores `geom_quat`. `BoxPool` keeps
+the per-geom bounds and that mark right and `refit_world_bvh` refits the
+world body's hierarchy; the tests drop bodies on moved boxes to check this.
 """
+import mujoco
 import numpy as np
 
 from cassie_suite.arenas import base
@@ -106,6 +109,9 @@ class BoxPool:
     model.geom_aabb[ids, :3] = 0.0  # A box's local bounding box is itself.
     model.geom_aabb[ids, 3:] = size
     model.geom_rbound[ids] = np.linalg.norm(size, axis=1)
+    # The compiler marks a geom compiled with the world's orientation as
+    # sharing it, and kinematics then ignores geom_quat: clear the mark.
+    model.geom_sameframe[ids] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE
 
 
 def refit_world_bvh(physics):
@@ -142,6 +148,11 @@ def refit_world_bvh(physics):
     c1 = np.where(c[:, 1] >= 0, c[:, 1], c[:, 0])
     lo[inner] = np.minimum(lo[c0], lo[c1])
     hi[inner] = np.maximum(hi[c0], hi[c1])
+  # Stored as centre and half size, a node that holds a plane (half size
+  # 1e10) loses digits; pad every node by more than that rounding so the
+  # hierarchy stays conservative.
+  pad = 1e-9 + 8 * np.finfo(float).eps * np.maximum(np.abs(lo), np.abs(hi))
+  lo, hi = lo - pad, hi + pad
   model.bvh_aabb[nodes, :3] = (lo + hi) / 2
   model.bvh_aabb[nodes, 3:] = (hi - lo) / 2
 

@@ -8,6 +8,7 @@ class Flat(base.TerrainArena):
   """A plane at z = 0; difficulty has no effect."""
 
   terrain_name = "flat"
+  laid_out_along_x = False
 
   def _build_terrain(self):
     self.mjcf_model.asset.add(

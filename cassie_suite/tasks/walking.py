@@ -62,7 +62,8 @@ class Walking(composer.Task):
       visual_actions: if True the action has 12 values: the 10 PD target
         offsets, the clock speed offset and the phase offset.
       start: callable(random_state, arena) -> (x, y, yaw) of the start pose;
-        default: origin, random heading (facing +x on a test apparatus).
+        default: the origin, facing +x where the terrain is laid out along
+        +x (all but flat ground), else a random heading.
       command_ranges: `CommandRanges` for drawn commands.
       min_reward: if set, a step reward below it ends the episode as a fall
         (the public framework used 0.4); None follows the study's criteria.
@@ -213,7 +214,7 @@ class Walking(composer.Task):
     self._arena.regenerate(physics, self._difficulty(random_state), random_state)
     if self._start is not None:
       x, y, yaw = self._start(random_state, self._arena)
-    elif getattr(self._arena, "geometry", None) is not None:
+    elif self._arena.laid_out_along_x:
       x, y, yaw = 0.0, 0.0, 0.0
     else:
       x, y, yaw = 0.0, 0.0, random_state.uniform(-np.pi, np.pi)

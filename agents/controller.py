@@ -1,0 +1,127 @@
+"""A trained policy as a plain controller: `reset()` and `act(timestep)`.
+
+This is how everything outside the learner (protocols, evaluation, demos)
+drives a policy: no batching, no critic, one dm_env time step at a time.
+"""
+
+import os
+from typing import Optional
+
+import dm_env
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import agents
+from agents import checkpoint
+from agents import networks as networks_lib
+from agents import normalization
+from agents import observations
+from agents.ppo import config as config_lib
+
+class Controller:
+  """Runs the actor network step by step, carrying its recurrent state.
+
+  The state is zeroed by `reset()` and also whenever a FIRST time step
+  arrives, so forgetting to call `reset()` between episodes does no harm.
+  """
+
+  def __init__(self, networks: networks_lib.PPONetworks, actor_params,
+               normalizer: normalization.NormalizerParams,
+               config: config_lib.PPOConfig, metadata: Optional[dict] = None,
+               deterministic: bool = True, seed: int = 0):
+    self.config = config
+    self.metadata = dict(metadata or {})
+    self.deterministic = deterministic
+    self._networks = networks
+    self._params = actor_params
+    self._normalizer = normalizer
+    self._layout = self.metadata.get('observation_layout')
+    self._key = jax.random.PRNGKey(seed)
+    self._step = jax.jit(self._policy_step, static_argnames='deterministic')
+    self.reset()
+
+  def _policy_step(self, params, observation, first, state, key,
+                   deterministic):
+    obs = normalization.normalize(observation, self._normalizer,
+                                  self.config.observation_clip)
+    mean, log_std, state = self._networks.actor_apply(
+        params, obs[None, None], first[None, None], state)
+    mean, log_std = mean[0, 0], log_std[0, 0]
+    if deterministic:
+      return mean, state
+    return mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape), state
+
+  def reset(self) -> None:
+    """Forgets the past: the next action starts from a zero LSTM state."""
+    self._state = self._networks.actor_initial_state(1)
+    self._fresh = True
+
+  def _check_layout(self, observation) -> None:
+    if self._layout is None or not isinstance(observation, dict):
+      return
+    got = [(k, int(np.size(v))) for k, v in observation.items()]
+    want = [(k, int(v)) for k, v in self._layout]
+    if got != want:
+      raise ValueError(
+          f'observation layout {got} differs from the one the controller was '
+          f'trained on {want}')
+
+  def act(self, timestep: dm_env.TimeStep) -> np.ndarray:
+    """The action for this time step (the mean action when deterministic)."""
+    if self._fresh:
+      self._check_layout(timestep.observation)
+    observation = observations.flatten_observation(timestep.observation)
+    if observation.shape != (self._networks.observation_size,):
+      raise ValueError(
+          f'observation has {observation.size} values, the controller expects '
+          f'{self._networks.observation_size}')
+    first = bool(timestep.first()) or self._fresh
+    self._fresh = False
+    self._key, key = jax.random.split(self._key)
+    action, self._state = self._step(
+        self._params, jnp.asarray(observation), jnp.asarray(first),
+        self._state, key, deterministic=self.deterministic)
+    return np.asarray(action, np.float64)
+
+
+def resolve_checkpoint_path(path: str) -> str:
+  """A run directory stands for the checkpoint inside it."""
+  if os.path.isdir(path):
+    return os.path.join(path, agents.CHECKPOINT_NAME)
+  return path
+
+
+def load_controller(path: str, deterministic: bool = True,
+                    seed: int = 0) -> Controller:
+  """Builds a `Controller` from a checkpoint written by `agents.train`."""
+  path = resolve_checkpoint_path(path)
+  flat, metadata = checkpoint.load(path)
+  try:
+    config = config_lib.PPOConfig.from_dict(metadata['config'])
+    observation_size = int(metadata['observation_size'])
+    action_size = int(metadata['action_size'])
+  except (KeyError, TypeError, ValueError) as error:
+    raise checkpoint.CheckpointError(
+        f'{path}: metadata lacks a usable config/observation_size/action_size '
+        f'({error})') from error
+  networks = networks_lib.make_networks(observation_size, action_size, config)
+  template = jax.tree.map(np.asarray,
+                          networks.init(jax.random.PRNGKey(0))['actor'])
+  actor_flat = {k[len('params/actor/'):]: v for k, v in flat.items()
+                if k.startswith('params/actor/')}
+  actor_params = checkpoint.unflatten_like(template, actor_flat, source=path)
+  statistics = normalization.RunningStatistics.create(observation_size)
+  try:
+    statistics.restore(
+        {k: flat['normalizer/' + k] for k in ('count', 'mean', 'm2')})
+  except KeyError as error:
+    raise checkpoint.CheckpointError(
+        f'{path}: no observation normaliser statistics ({error})') from error
+  if statistics.mean.shape != (observation_size,):
+    raise checkpoint.CheckpointError(
+        f'{path}: normaliser has {statistics.mean.shape} values, metadata says '
+        f'{observation_size}')
+  normalizer = statistics.params(config.normalize_observations)
+  return Controller(networks, jax.tree.map(jnp.asarray, actor_params),
+                    normalizer, config, metadata, deterministic, seed)

@@ -1,0 +1,106 @@
+"""The environment loop: actor and (batched) environment, with the clock on.
+
+Acme's loop, for batched environments: it drives `observe_first`, then
+select_action / step / observe / update, and reports where the time went:
+the environment, the policy (select_action and observe) and the learner
+(update, which for an agent runs the learning step when a rollout is full).
+Only episodes that end inside the run count towards returns and lengths;
+episodes still running when the run stops are not reported.
+"""
+
+import time
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from agents import core
+from agents import counting
+from agents import loggers as loggers_lib
+from agents import vector_env
+
+
+class EnvironmentLoop:
+  """Runs an actor in a `BatchedEnvironment` for a number of steps."""
+
+  def __init__(self, environment: vector_env.BatchedEnvironment,
+               actor: core.Actor,
+               counter: Optional[counting.Counter] = None,
+               logger: Optional[loggers_lib.Logger] = None,
+               step_callback: Optional[Callable[[int], None]] = None):
+    """Creates the loop.
+
+    Args:
+      environment: the batch of environments.
+      actor: a batched actor (or agent).
+      counter: counts 'steps' (control steps of all environments) and
+        'episodes'.
+      logger: receives one summary row per `run`.
+      step_callback: called with the number of control steps done so far in
+        this run (all environments), e.g. to advance a progress bar.
+    """
+    self._environment = environment
+    self._actor = actor
+    self._counter = counter or counting.Counter()
+    self._logger = logger or loggers_lib.NoOpLogger()
+    self._step_callback = step_callback
+
+  def run(self, num_steps: int, seeds: Sequence[int]) -> dict:
+    """Resets every environment with `seeds` and runs `num_steps` steps each.
+
+    Returns:
+      The summary row that was logged: mean episode return and length over
+      episodes that ended, their count, steps per second (overall and for
+      collection alone), and seconds in environment, policy and learner.
+    """
+    env, actor = self._environment, self._actor
+    env_seconds = policy_seconds = learner_seconds = 0.0
+    started = time.perf_counter()
+    timestep = env.reset(seeds)
+    env_seconds += time.perf_counter() - started
+    actor.observe_first(timestep)
+    episode_return = np.zeros(env.num_envs)
+    episode_length = np.zeros(env.num_envs, np.int64)
+    returns, lengths = [], []
+    for step in range(num_steps):
+      t0 = time.perf_counter()
+      action = actor.select_action(timestep.observation)
+      t1 = time.perf_counter()
+      timestep = env.step(action)
+      t2 = time.perf_counter()
+      actor.observe(action, timestep)
+      t3 = time.perf_counter()
+      actor.update()
+      t4 = time.perf_counter()
+      env_seconds += t2 - t1
+      policy_seconds += (t1 - t0) + (t3 - t2)
+      learner_seconds += t4 - t3
+
+      # An auto-reset slot (FIRST) is no transition: nothing to add.
+      moved = ~timestep.first()
+      episode_return += np.where(moved, timestep.reward, 0.0)
+      episode_length += moved
+      for i in np.flatnonzero(timestep.last()):
+        returns.append(float(episode_return[i]))
+        lengths.append(int(episode_length[i]))
+        episode_return[i], episode_length[i] = 0.0, 0
+      if self._step_callback is not None:
+        self._step_callback((step + 1) * env.num_envs)
+
+    total_seconds = time.perf_counter() - started
+    steps = num_steps * env.num_envs
+    counts = self._counter.increment(steps=steps, episodes=len(returns))
+    result = {
+        'steps': counts['steps'],
+        'episodes': counts['episodes'],
+        'episode_return': float(np.mean(returns)) if returns else float('nan'),
+        'episode_length': float(np.mean(lengths)) if lengths else float('nan'),
+        'episodes_ended': len(returns),
+        'steps_per_second': steps / total_seconds,
+        'collection_steps_per_second': steps / max(env_seconds + policy_seconds,
+                                                   1e-9),
+        'env_seconds': env_seconds,
+        'policy_seconds': policy_seconds,
+        'learner_seconds': learner_seconds,
+    }
+    self._logger.write(result)
+    return result

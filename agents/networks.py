@@ -1,0 +1,139 @@
+"""Haiku networks: a recurrent Gaussian actor and a recurrent critic.
+
+Both take time-major sequences `[T, B, D]` with `first` flags `[T, B]`: where
+`first` is set (an episode's first step) the recurrent state is zeroed before
+the step, so one unroll may run across several episodes. Acting uses the same
+function with T = 1, so training and acting cannot drift apart.
+
+Actor and critic are separate transforms with separate parameters (as in the
+public framework). A later residual controller can wrap a frozen actor's
+`apply` and add a second actor's output to it; nothing here assumes that the
+actor is the only policy.
+"""
+
+import dataclasses
+from typing import Any, Callable, Sequence
+
+import haiku as hk
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from agents.ppo import config as config_lib
+
+RecurrentState = Any
+
+
+class FeedForwardCore(hk.RNNCore):
+  """An MLP dressed as a recurrent core with a dummy state.
+
+  It lets the feed-forward baseline go through exactly the same unroll,
+  rollout and loss code as the LSTM.
+  """
+
+  def __init__(self, hidden_sizes: Sequence[int], name=None):
+    super().__init__(name=name)
+    self._mlp = hk.nets.MLP(list(hidden_sizes), activation=jax.nn.relu,
+                            activate_final=True)
+
+  def __call__(self, inputs, state):
+    return self._mlp(inputs), state
+
+  def initial_state(self, batch_size):
+    shape = (1,) if batch_size is None else (batch_size, 1)
+    return jnp.zeros(shape, jnp.float32)
+
+
+def make_core(kind: str, hidden_sizes: Sequence[int]) -> hk.RNNCore:
+  """Stacked LSTM layers ('lstm'; the gates are the nonlinearity) or an MLP."""
+  if kind == 'lstm':
+    return hk.DeepRNN([hk.LSTM(size, name=f'lstm_{i}')
+                       for i, size in enumerate(hidden_sizes)])
+  if kind == 'mlp':
+    return FeedForwardCore(hidden_sizes, name='mlp')
+  raise ValueError(f"unknown core {kind!r}; expected 'lstm' or 'mlp'")
+
+
+def unroll(core: hk.RNNCore, inputs, first, state):
+  """Runs `core` over `[T, B, D]` inputs, zeroing the state where `first`."""
+  return hk.dynamic_unroll(hk.ResetCore(core), (inputs, first), state)
+
+
+def _actor_fn(inputs, first, state, *, action_size, config):
+  core = make_core(config.core, config.hidden_sizes)
+  features, state = unroll(core, inputs, first, state)
+  # A small last layer starts the policy near zero offsets, i.e. near the
+  # walker's standing PD targets, instead of at large random targets.
+  mean = hk.Linear(action_size, w_init=hk.initializers.VarianceScaling(0.01),
+                   name='mean')(features)
+  if config.learn_std:
+    log_std = hk.get_parameter(
+        'log_std', (action_size,), init=hk.initializers.Constant(
+            float(np.log(config.init_std))))
+    log_std = jnp.clip(log_std, config.min_log_std, config.max_log_std)
+  else:
+    log_std = jnp.full((action_size,), np.log(config.init_std), jnp.float32)
+  return mean, jnp.broadcast_to(log_std, mean.shape), state
+
+
+def _critic_fn(inputs, first, state, *, config):
+  core = make_core(config.core, config.critic_hidden_sizes)
+  features, state = unroll(core, inputs, first, state)
+  value = hk.Linear(1, name='value')(features)
+  return jnp.squeeze(value, axis=-1), state
+
+
+@dataclasses.dataclass(frozen=True)
+class PPONetworks:
+  """Pure functions of the actor and critic.
+
+  Attributes:
+    observation_size: length of the flat observation.
+    action_size: length of the action.
+    actor_apply: (params, obs [T,B,D], first [T,B], state) ->
+      (mean [T,B,A], log_std [T,B,A], state).
+    critic_apply: (params, obs, first, state) -> (value [T,B], state).
+    actor_initial_state: batch_size -> zero actor state.
+    critic_initial_state: batch_size -> zero critic state.
+    init: key -> {'actor': params, 'critic': params}.
+  """
+  observation_size: int
+  action_size: int
+  actor_apply: Callable[..., Any]
+  critic_apply: Callable[..., Any]
+  actor_initial_state: Callable[[int], RecurrentState]
+  critic_initial_state: Callable[[int], RecurrentState]
+  init: Callable[[jax.Array], dict]
+
+
+def _zero_state_fn(kind, hidden_sizes):
+  transformed = hk.without_apply_rng(hk.transform(
+      lambda batch: make_core(kind, hidden_sizes).initial_state(batch)))
+  return lambda batch_size: transformed.apply({}, batch_size)
+
+
+def make_networks(observation_size: int, action_size: int,
+                  config: config_lib.PPOConfig) -> PPONetworks:
+  """Builds the actor and critic described by `config`."""
+  actor = hk.without_apply_rng(hk.transform(
+      lambda o, f, s: _actor_fn(o, f, s, action_size=action_size,
+                                config=config)))
+  critic = hk.without_apply_rng(hk.transform(
+      lambda o, f, s: _critic_fn(o, f, s, config=config)))
+  actor_initial_state = _zero_state_fn(config.core, config.hidden_sizes)
+  critic_initial_state = _zero_state_fn(config.core, config.critic_hidden_sizes)
+
+  def init(key):
+    actor_key, critic_key = jax.random.split(key)
+    obs = jnp.zeros((1, 1, observation_size), jnp.float32)
+    first = jnp.ones((1, 1), bool)
+    return {
+        'actor': actor.init(actor_key, obs, first, actor_initial_state(1)),
+        'critic': critic.init(critic_key, obs, first, critic_initial_state(1)),
+    }
+
+  return PPONetworks(
+      observation_size=observation_size, action_size=action_size,
+      actor_apply=actor.apply, critic_apply=critic.apply,
+      actor_initial_state=actor_initial_state,
+      critic_initial_state=critic_initial_state, init=init)

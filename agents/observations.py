@@ -1,0 +1,37 @@
+"""The one place observations are flattened into the policy's input vector.
+
+The world hands out an OrderedDict of 1-D float arrays; the policy sees their
+concatenation in the dict's order. Keeping the order (and the names) is what
+lets a checkpoint refuse an environment whose observation layout differs.
+"""
+
+import collections
+from typing import Mapping
+
+import numpy as np
+
+
+def flatten_observation(observation) -> np.ndarray:
+  """Concatenates an observation dict's values, in order, into float32."""
+  if isinstance(observation, Mapping):
+    parts = [np.asarray(v, dtype=np.float32).ravel()
+             for v in observation.values()]
+    if not parts:
+      return np.zeros((0,), np.float32)
+    return np.concatenate(parts)
+  return np.asarray(observation, dtype=np.float32).ravel()
+
+
+def observation_layout(observation_spec) -> 'collections.OrderedDict[str, int]':
+  """Maps each observation name to its flattened size, in the spec's order."""
+  if isinstance(observation_spec, Mapping):
+    return collections.OrderedDict(
+        (name, int(np.prod(spec.shape)))
+        for name, spec in observation_spec.items())
+  return collections.OrderedDict(
+      observation=int(np.prod(observation_spec.shape)))
+
+
+def observation_size(observation_spec) -> int:
+  """The length of the flattened observation vector."""
+  return sum(observation_layout(observation_spec).values())

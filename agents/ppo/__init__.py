@@ -1,0 +1,1 @@
+"""Recurrent PPO: config, losses, rollouts, learner, actor, agent."""

@@ -1,0 +1,191 @@
+"""The batched recurrent actor: one jitted policy call per control step.
+
+It acts in N environments at once, carries the actor's and critic's LSTM
+states (and, for the mirror loss, the actor's state on the mirrored
+observation stream), and records a rollout of fixed length for the learner.
+"""
+
+from typing import Any, NamedTuple, Optional
+
+import dm_env
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from agents import core
+from agents import mirror as mirror_lib
+from agents import networks as networks_lib
+from agents import normalization
+from agents.ppo import config as config_lib
+from agents.ppo import losses
+from agents.ppo import rollout as rollout_lib
+
+
+class PolicyOutput(NamedTuple):
+  action: jnp.ndarray
+  mean: jnp.ndarray
+  log_std: jnp.ndarray
+  log_prob: jnp.ndarray
+  value: jnp.ndarray
+
+
+def make_policy_step(networks: networks_lib.PPONetworks,
+                     config: config_lib.PPOConfig,
+                     mirror_maps: Optional[mirror_lib.MirrorMaps]):
+  """Returns the jitted step(params, normalizer, obs [N,D], first [N], state,
+  key, t, deterministic) -> (PolicyOutput, state)."""
+
+  def step(params, normalizer, observation, first, state, key, t,
+           deterministic=False):
+    obs = normalization.normalize(observation, normalizer,
+                                  config.observation_clip)[None]
+    first = first[None]
+    mean, log_std, actor_state = networks.actor_apply(
+        params['actor'], obs, first, state['actor'])
+    value, critic_state = networks.critic_apply(
+        params['critic'], obs, first, state['critic'])
+    new_state = {'actor': actor_state, 'critic': critic_state}
+    if 'mirror' in state:
+      mirrored = normalization.normalize(
+          observation[..., mirror_maps.obs_perm] * mirror_maps.obs_sign,
+          normalizer, config.observation_clip)[None]
+      _, _, new_state['mirror'] = networks.actor_apply(
+          params['actor'], mirrored, first, state['mirror'])
+    mean, log_std, value = mean[0], log_std[0], value[0]
+    if deterministic:
+      action = mean
+    else:
+      noise = jax.random.normal(jax.random.fold_in(key, t), mean.shape)
+      action = mean + jnp.exp(log_std) * noise
+    log_prob = losses.gaussian_log_prob(action, mean, log_std)
+    return PolicyOutput(action, mean, log_std, log_prob, value), new_state
+
+  return jax.jit(step, static_argnames='deterministic')
+
+
+class RolloutActor(core.Actor):
+  """Acts in a batch of environments and records fixed-length rollouts.
+
+  The recurrent state is reset where a time step is FIRST (inside the
+  network, from the flag), so the actor itself never special-cases episode
+  boundaries.
+  """
+
+  def __init__(self, networks: networks_lib.PPONetworks,
+               config: config_lib.PPOConfig,
+               variable_source: core.VariableSource, zero_state, num_envs: int,
+               seed: int, mirror_maps: Optional[mirror_lib.MirrorMaps] = None):
+    self._config = config
+    self._source = variable_source
+    self._zero_state = zero_state
+    self._num_envs = num_envs
+    self._base_key = jax.random.fold_in(jax.random.PRNGKey(seed), 1)
+    self._step = make_policy_step(networks, config, mirror_maps)
+    self._length = config.rollout_length
+    self._store_states = config.sequence_mode == 'chunks'
+    self._params = self._normalizer = None
+    self._iteration = 0
+    self._buffer = None
+    self._t = 0
+    self.update()
+
+  def update(self, wait: bool = False) -> None:
+    del wait  # Variables live in this process; pulling them is immediate.
+    names = ['params', 'normalizer', 'iteration']
+    self._params, self._normalizer, self._iteration = (
+        self._source.get_variables(names))
+
+  @property
+  def rollout_complete(self) -> bool:
+    return self._buffer is not None and self._t == self._length
+
+  def observe_first(self, timestep: dm_env.TimeStep) -> None:
+    """Starts a rollout: every environment must be at a FIRST step."""
+    self._state = self._zero_state(self._num_envs)
+    self._key = jax.random.fold_in(self._base_key, self._iteration)
+    self._timestep = timestep
+    self._t = 0
+    self._buffer = _RolloutBuffer(self._length, self._num_envs,
+                                  self._config.sequence_length,
+                                  self._store_states)
+
+  def _policy(self, observation):
+    return self._step(self._params, self._normalizer,
+                      jnp.asarray(observation),
+                      jnp.asarray(self._timestep.first()), self._state,
+                      self._key, self._t)
+
+  def select_action(self, observation) -> np.ndarray:
+    if self._t >= self._length:
+      raise RuntimeError('rollout is full; call update() before acting on')
+    if self._store_states and self._t % self._config.sequence_length == 0:
+      self._buffer.store_state(self._t, self._state)
+    output, self._state = self._policy(observation)
+    output = jax.tree.map(np.asarray, output)
+    self._buffer.store_step(self._t, observation, self._timestep, output)
+    return output.action
+
+  def observe(self, action, next_timestep: dm_env.TimeStep) -> None:
+    del action  # Recorded in select_action, with its log-probability.
+    self._buffer.store_outcome(self._t, next_timestep)
+    self._timestep = next_timestep
+    self._t += 1
+
+  def take_rollout(self) -> rollout_lib.Rollout:
+    """Bootstraps from the last time step and hands the rollout over."""
+    if not self.rollout_complete:
+      raise RuntimeError(f'rollout has {self._t} of {self._length} steps')
+    output, _ = self._policy(self._timestep.observation)
+    rollout = self._buffer.finish(np.asarray(output.value))
+    self._buffer = None
+    return rollout
+
+
+class _RolloutBuffer:
+  """Preallocated numpy storage of one rollout."""
+
+  def __init__(self, length, num_envs, sequence_length, store_states):
+    self._length, self._num_envs = length, num_envs
+    self._sequence_length = sequence_length
+    self._arrays = None
+    self._states = [] if store_states else None
+
+  def store_state(self, t, state):
+    del t
+    self._states.append(jax.tree.map(np.asarray, state))
+
+  def _allocate(self, observation, output):
+    t, n = self._length, self._num_envs
+    self._arrays = {
+        'observation': np.zeros((t, n) + observation.shape[1:], np.float32),
+        'first': np.zeros((t, n), bool),
+        'last': np.zeros((t, n), bool),
+        'action': np.zeros((t,) + output.action.shape, np.float32),
+        'mean': np.zeros((t,) + output.mean.shape, np.float32),
+        'log_std': np.zeros((t,) + output.log_std.shape, np.float32),
+        'log_prob': np.zeros((t, n), np.float32),
+        'value': np.zeros((t + 1, n), np.float32),
+        'reward': np.zeros((t, n), np.float32),
+        'discount': np.zeros((t, n), np.float32),
+    }
+
+  def store_step(self, t, observation, timestep, output):
+    if self._arrays is None:
+      self._allocate(np.asarray(observation), output)
+    a = self._arrays
+    a['observation'][t] = observation
+    a['first'][t] = timestep.first()
+    a['last'][t] = timestep.last()
+    for name in ('action', 'mean', 'log_std', 'log_prob', 'value'):
+      a[name][t] = getattr(output, name)
+
+  def store_outcome(self, t, next_timestep):
+    self._arrays['reward'][t] = next_timestep.reward
+    self._arrays['discount'][t] = next_timestep.discount
+
+  def finish(self, final_value) -> rollout_lib.Rollout:
+    self._arrays['value'][self._length] = final_value
+    chunk_states = None
+    if self._states is not None:
+      chunk_states = jax.tree.map(lambda *s: np.stack(s), *self._states)
+    return rollout_lib.Rollout(chunk_states=chunk_states, **self._arrays)

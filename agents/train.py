@@ -1,0 +1,200 @@
+"""Trains a controller with recurrent PPO.
+
+  python -m agents.train --task blind --samples 2e6 --workdir runs/blind \
+      [--resume] [--seed 0] [--num-workers N] [--set field=value ...]
+
+The work directory receives metrics.csv (one row per iteration),
+learning_curve.png beside it, checkpoint.npz (every few minutes and at the
+end) and eval.json (a short deterministic evaluation at the end). `--resume`
+continues from checkpoint.npz; with the same seed the result is the same as
+an uninterrupted run.
+
+This module stays light on purpose: environment worker processes are
+spawned, and spawning re-imports the main module, so JAX and the learner are
+imported only inside `main`.
+"""
+
+import argparse
+import dataclasses
+import functools
+import json
+import math
+import os
+import sys
+import typing
+
+import agents
+from agents.ppo import config as config_lib
+
+# ---------------------------------------------------------------------------
+# Command line.
+
+
+def _parse_samples(text: str) -> int:
+  try:
+    value = float(text)
+  except ValueError:
+    raise argparse.ArgumentTypeError(
+        f'--samples must be a number such as 2e6, got {text!r}') from None
+  if not math.isfinite(value) or value < 1:
+    raise argparse.ArgumentTypeError(f'--samples must be >= 1, got {text!r}')
+  return int(value)
+
+
+def _non_negative_int(text: str) -> int:
+  try:
+    value = int(text)
+  except ValueError:
+    raise argparse.ArgumentTypeError(
+        f'expected an integer, got {text!r}') from None
+  if value < 0:
+    raise argparse.ArgumentTypeError(f'expected an integer >= 0, got {value}')
+  return value
+
+
+def _convert(field: dataclasses.Field, text: str):
+  """Parses `text` as the type of a PPOConfig field."""
+  kind = typing.get_type_hints(config_lib.PPOConfig)[field.name]
+  if typing.get_origin(kind) is typing.Union:  # Optional[float].
+    if text.lower() == 'none':
+      return None
+    kind = next(a for a in typing.get_args(kind) if a is not type(None))
+  if kind is bool:
+    if text.lower() in ('true', '1', 'yes'):
+      return True
+    if text.lower() in ('false', '0', 'no'):
+      return False
+    raise ValueError(f'expected true or false, got {text!r}')
+  if typing.get_origin(kind) is tuple:
+    return tuple(int(v) for v in text.split(',') if v)
+  return kind(text)
+
+
+def config_from_overrides(overrides) -> config_lib.PPOConfig:
+  """PPOConfig with `field=value` overrides applied and validated."""
+  fields = {f.name: f for f in dataclasses.fields(config_lib.PPOConfig)}
+  values = {}
+  for item in overrides:
+    name, sep, text = item.partition('=')
+    if not sep:
+      raise ValueError(f'--set expects field=value, got {item!r}')
+    if name not in fields:
+      raise ValueError(f'--set: unknown config field {name!r}; fields: '
+                       f'{sorted(fields)}')
+    try:
+      values[name] = _convert(fields[name], text)
+    except ValueError as error:
+      raise ValueError(f'--set {name}: {error}') from None
+  config = config_lib.PPOConfig(**values)
+  config.validate()
+  return config
+
+
+def task_overrides_from(items) -> dict:
+  """{'key': value} from `key=value` strings; values read as JSON if they parse."""
+  overrides = {}
+  for item in items:
+    key, sep, text = item.partition('=')
+    if not sep or not key:
+      raise ValueError(f'--env expects key=value, got {item!r}')
+    try:
+      value = json.loads(text)
+    except json.JSONDecodeError:
+      value = text
+    overrides[key] = tuple(value) if isinstance(value, list) else value
+  return overrides
+
+
+def make_parser() -> argparse.ArgumentParser:
+  parser = argparse.ArgumentParser(
+      prog='python -m agents.train',
+      description='Train a cassie-suite controller with recurrent PPO.')
+  parser.add_argument('--task', required=True,
+                      help='task name (see cassie_suite.ALL_TASKS)')
+  parser.add_argument('--samples', type=_parse_samples, required=True,
+                      help='control steps to train for, e.g. 2e6')
+  parser.add_argument('--workdir', required=True,
+                      help='directory for metrics, curve and checkpoint')
+  parser.add_argument('--resume', action='store_true',
+                      help='continue from WORKDIR/checkpoint.npz')
+  parser.add_argument('--seed', type=_non_negative_int, default=None,
+                      help='run seed (default 0; on --resume, the '
+                           'checkpoint\'s)')
+  parser.add_argument('--num-workers', type=_non_negative_int, default=None,
+                      help='environment processes (default: one per core; 0: '
+                           'in this process)')
+  parser.add_argument('--set', action='append', default=[],
+                      metavar='FIELD=VALUE',
+                      help='override a PPOConfig field (repeatable), e.g. '
+                           '--set num_envs=16 --set hidden_sizes=64,64')
+  parser.add_argument('--env', action='append', default=[],
+                      metavar='KEY=VALUE',
+                      help='override of the task, passed to cassie_suite.load '
+                           '(repeatable; the value is read as JSON, else a '
+                           'string), e.g. --env min_reward=0.4')
+  parser.add_argument('--checkpoint-minutes', type=float, default=5.0,
+                      help='minutes between checkpoints (default 5)')
+  parser.add_argument('--eval-episodes', type=_non_negative_int, default=3,
+                      help='deterministic evaluation episodes at the end')
+  parser.add_argument('--no-progress', action='store_true',
+                      help='no progress bar')
+  return parser
+
+
+def main(argv=None) -> int:
+  parser = make_parser()
+  args = parser.parse_args(argv)
+  # Training never renders; without this dm_control probes for a display.
+  os.environ.setdefault('MUJOCO_GL', 'disable')
+  # pylint: disable=g-import-not-at-top
+  from agents import checkpoint
+  from agents import training
+  try:
+    import cassie_suite
+  except ImportError as error:
+    parser.error(f'cannot import cassie_suite ({error}); install the package')
+  if args.task not in cassie_suite.ALL_TASKS:
+    parser.error(f'unknown task {args.task!r}; choose from '
+                 f'{", ".join(cassie_suite.ALL_TASKS)}')
+  checkpoint_path = os.path.join(args.workdir, agents.CHECKPOINT_NAME)
+  seed = args.seed
+  try:
+    overrides = task_overrides_from(args.env)
+    cassie_suite.load(args.task, **overrides).close()  # bad overrides fail here, clearly
+  except ValueError as error:
+    parser.error(str(error))
+  try:
+    if args.resume:
+      if args.set:
+        parser.error('--set cannot change a run being resumed; its config '
+                     'comes from the checkpoint')
+      metadata = checkpoint.read_metadata(checkpoint_path)
+      config = config_lib.PPOConfig.from_dict(metadata['config'])
+      if seed is None:
+        seed = int(metadata['seed'])
+    else:
+      config = config_from_overrides(args.set)
+  except (ValueError, KeyError) as error:
+    parser.error(str(error))
+  seed = 0 if seed is None else seed
+  try:
+    training.train(
+        functools.partial(cassie_suite.load, args.task, **overrides), args.task, config,
+        args.workdir, args.samples, seed=seed, resume=args.resume,
+        num_workers=args.num_workers,
+        checkpoint_interval_seconds=60.0 * args.checkpoint_minutes,
+        eval_episodes=args.eval_episodes, show_progress=not args.no_progress,
+        task_overrides=overrides)
+  except (FileExistsError, FileNotFoundError,
+          checkpoint.CheckpointError) as error:
+    print(f'error: {error}', file=sys.stderr)
+    return 2
+  except KeyboardInterrupt:
+    print(f'\ninterrupted; resume with --resume (last checkpoint: '
+          f'{checkpoint_path})', file=sys.stderr)
+    return 130
+  return 0
+
+
+if __name__ == '__main__':
+  sys.exit(main())

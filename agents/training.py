@@ -1,0 +1,215 @@
+"""Training runs: collect with the parallel environments, learn, checkpoint.
+
+`train()` is the whole run behind `python -m agents.train` (see there for the
+work directory's contents). Every iteration starts all environments from
+episodes seeded by (seed, iteration) and all sampling keys derive from the
+same two numbers, so `resume=True` continues exactly where an uninterrupted
+run would be.
+"""
+
+import json
+import math
+import os
+import time
+from typing import Callable, Optional
+
+import numpy as np
+
+import agents
+from agents import checkpoint
+from agents import controller as controller_lib
+from agents import environment_loop
+from agents import loggers
+from agents import mirror as mirror_lib
+from agents import observations
+from agents import plotting
+from agents import progress as progress_lib
+from agents import vector_env
+from agents.ppo import agent as agent_lib
+from agents.ppo import config as config_lib
+
+METRICS_NAME = 'metrics.csv'
+CURVE_NAME = 'learning_curve.png'
+EVAL_NAME = 'eval.json'
+
+METRIC_FIELDS = (
+    'iteration', 'samples', 'elapsed_seconds', 'episode_return',
+    'episode_length', 'episodes_ended', 'steps_per_second',
+    'collection_steps_per_second', 'env_seconds', 'policy_seconds',
+    'learner_seconds', 'policy_loss', 'value_loss', 'entropy', 'mirror_loss',
+    'approx_kl', 'clip_fraction', 'explained_variance', 'updates_applied',
+    'early_stopped')
+
+
+def _truncate_metrics(path: str, iterations: int) -> None:
+  """Drops rows past the checkpoint, so a resumed run does not repeat rows."""
+  if not os.path.exists(path):
+    return
+  rows = [r for r in loggers.read_csv(path)
+          if int(r['iteration']) <= iterations]
+  os.remove(path)
+  writer = loggers.CSVLogger(path, METRIC_FIELDS)
+  for row in rows:
+    writer.write(row)
+  writer.close()
+
+
+def evaluate(controller, factory, episodes: int, seed: int) -> dict:
+  """Mean return and length of deterministic episodes in a plain dm_env loop."""
+  returns, lengths = [], []
+  for episode in range(episodes):
+    env = factory(seed=seed + episode)
+    timestep = env.reset()
+    controller.reset()
+    total, length = 0.0, 0
+    while not timestep.last():
+      timestep = env.step(controller.act(timestep))
+      total += timestep.reward or 0.0
+      length += 1
+    returns.append(total)
+    lengths.append(length)
+    close = getattr(env, 'close', None)
+    if callable(close):
+      close()
+  return {'episodes': episodes, 'episode_return': float(np.mean(returns)),
+          'episode_length': float(np.mean(lengths)),
+          'returns': returns, 'lengths': lengths}
+
+
+def train(factory: Callable, task: str, config: config_lib.PPOConfig,
+          workdir: str, total_samples: int, seed: int = 0, resume: bool = False,
+          num_workers: Optional[int] = None,
+          checkpoint_interval_seconds: float = 300.0,
+          eval_episodes: int = 3, show_progress: bool = True,
+          log: Callable[[str], None] = print,
+          task_overrides: Optional[dict] = None) -> dict:
+  """Runs (or resumes) training; returns the final evaluation summary.
+
+  Args:
+    factory: picklable callable, factory(seed=int) -> dm_env.Environment.
+    task: the task's name, recorded in (and checked against) checkpoints.
+    config: PPO settings (ignored in favour of the checkpoint's on resume,
+      which must then match it).
+    workdir: where metrics, curve, checkpoint and evaluation go.
+    total_samples: control steps to train for (rounded up to iterations).
+    seed: the run seed; environments and all sampling derive from it.
+    resume: continue from workdir/checkpoint.npz.
+    num_workers: environment worker processes (None: one per core, 0: all
+      environments in this process).
+    checkpoint_interval_seconds: minimum time between checkpoints.
+    eval_episodes: deterministic evaluation episodes at the end (0: none).
+    show_progress: draw the progress bar on stderr.
+    log: where one-line messages go.
+    task_overrides: the keyword overrides `factory` passes to the task (e.g.
+      {'min_reward': 0.4}), recorded in (and checked against) checkpoints.
+  """
+  task_overrides = dict(task_overrides or {})
+  config.validate()
+  os.makedirs(workdir, exist_ok=True)
+  checkpoint_path = os.path.join(workdir, agents.CHECKPOINT_NAME)
+  metrics_path = os.path.join(workdir, METRICS_NAME)
+  if os.path.exists(checkpoint_path) and not resume:
+    raise FileExistsError(
+        f'{checkpoint_path} exists: pass --resume to continue that run, or '
+        'choose another --workdir')
+  if resume and not os.path.exists(checkpoint_path):
+    raise FileNotFoundError(f'--resume: no checkpoint at {checkpoint_path}')
+
+  probe = factory(seed=seed)
+  layout = observations.observation_layout(probe.observation_spec())
+  observation_size = sum(layout.values())
+  action_size = int(np.prod(probe.action_spec().shape))
+  mirror_maps = mirror_lib.mirror_maps_of(probe)
+  close = getattr(probe, 'close', None)
+  if callable(close):
+    close()
+
+  agent = agent_lib.make_agent(config, observation_size, action_size, seed,
+                               mirror_maps)
+  elapsed_before = 0.0
+  if resume:
+    state, metadata = checkpoint.load(
+        checkpoint_path, template=agent.learner.save(),
+        expect={'task': task, 'seed': seed,
+                'task_overrides': json.loads(json.dumps(task_overrides)),
+                'config': json.loads(json.dumps(config.to_dict())),
+                'observation_size': observation_size,
+                'action_size': action_size})
+    agent.learner.restore(state)
+    agent.actor.update()
+    elapsed_before = float(metadata.get('elapsed_seconds', 0.0))
+    _truncate_metrics(metrics_path, agent.learner.iteration)
+    log(f'resumed {checkpoint_path} at iteration {agent.learner.iteration}')
+
+  per_iteration = config.samples_per_iteration
+  total_iterations = max(1, math.ceil(total_samples / per_iteration))
+  start_iteration = agent.learner.iteration
+  metrics_log = loggers.CSVLogger(metrics_path, METRIC_FIELDS)
+  bar = (progress_lib.ProgressBar(total_iterations * per_iteration,
+                                  initial=start_iteration * per_iteration)
+         if show_progress else None)
+
+  def save_checkpoint():
+    checkpoint.save(checkpoint_path, agent.learner.save(), {
+        'task': task, 'task_overrides': task_overrides,
+        'config': config.to_dict(), 'seed': seed,
+        'samples': agent.learner.iteration * per_iteration,
+        'iterations': agent.learner.iteration,
+        'elapsed_seconds': elapsed_before + time.perf_counter() - started,
+        # A list, not a dict: JSON key sorting must not reorder it.
+        'observation_layout': [[k, v] for k, v in layout.items()],
+        'observation_size': observation_size, 'action_size': action_size,
+        'mirror_loss': agent.learner.uses_mirror})
+    plotting.plot_learning_curve(
+        metrics_path, os.path.join(workdir, CURVE_NAME),
+        title=f'{task} (seed {seed})')
+
+  started = time.perf_counter()
+  environments = vector_env.make_batched_environment(
+      factory, vector_env.environment_seeds(seed, start_iteration,
+                                            config.num_envs), num_workers)
+  try:
+    done_before = start_iteration * per_iteration
+    loop = environment_loop.EnvironmentLoop(
+        environments, agent,
+        step_callback=(lambda n: bar.update(done_before + n)) if bar else None)
+    last_save = time.perf_counter()
+    for iteration in range(start_iteration, total_iterations):
+      done_before = iteration * per_iteration
+      result = loop.run(config.rollout_length, vector_env.environment_seeds(
+          seed, iteration, config.num_envs))
+      row = {k: result[k] for k in METRIC_FIELDS if k in result}
+      row.update({k: agent.last_metrics.get(k, math.nan)
+                  for k in METRIC_FIELDS if k not in row})
+      row.update(iteration=iteration + 1,
+                 samples=(iteration + 1) * per_iteration,
+                 elapsed_seconds=elapsed_before + time.perf_counter() - started)
+      metrics_log.write(row)
+      if bar:
+        bar.set_results(result['episode_return'], result['episode_length'])
+        bar.update((iteration + 1) * per_iteration, force=True)
+      if (time.perf_counter() - last_save >= checkpoint_interval_seconds
+          or iteration + 1 == total_iterations):
+        save_checkpoint()
+        last_save = time.perf_counter()
+  finally:
+    environments.close()
+    metrics_log.close()
+    if bar:
+      bar.close()
+  if start_iteration >= total_iterations:
+    log(f'{checkpoint_path} already holds {start_iteration} iterations '
+        f'(>= {total_iterations}); nothing to train')
+
+  summary = {'task': task, 'seed': seed, 'iterations': agent.learner.iteration,
+             'samples': agent.learner.iteration * per_iteration}
+  if eval_episodes > 0:
+    controller = controller_lib.load_controller(checkpoint_path)
+    summary['evaluation'] = evaluate(controller, factory, eval_episodes,
+                                     seed=10_000 + seed)
+    with open(os.path.join(workdir, EVAL_NAME), 'w') as f:
+      json.dump(summary, f, indent=2)
+    log(f'deterministic evaluation ({eval_episodes} episodes): return '
+        f'{summary["evaluation"]["episode_return"]:.3f}, length '
+        f'{summary["evaluation"]["episode_length"]:.1f}')
+  return summary

@@ -1,0 +1,254 @@
+"""Batches of dm_env environments, in this process or across worker processes.
+
+A batched environment looks like a dm_env whose time-step fields carry a
+leading environment axis and whose observations are already flat float32
+vectors. Each environment keeps dm_env's own semantics: after a LAST step,
+its next `step` starts a new episode (the action is ignored) and returns
+FIRST with reward 0 and discount 1. That one wasted slot per episode is what
+lets the policy evaluate the critic on a time limit's final observation with
+the episode's own LSTM state, for the truncation bootstrap.
+
+Worker processes are started with 'spawn' (forking a process that runs JAX
+is unsafe) and talk to the learner through pipes; this module imports no JAX
+so workers stay light. Every environment is re-seeded at every `reset`, from
+one run seed (`environment_seeds`), which makes each iteration of training a
+pure function of (seed, iteration).
+"""
+
+import abc
+import multiprocessing
+import os
+import traceback
+from typing import Callable, Optional, Sequence
+
+import dm_env
+import numpy as np
+
+from agents import observations
+
+EnvironmentFactory = Callable[..., dm_env.Environment]
+
+
+def environment_seeds(run_seed: int, iteration: int,
+                      num_envs: int) -> list[int]:
+  """Independent 31-bit seeds for every environment of one iteration."""
+  sequence = np.random.SeedSequence([int(run_seed), int(iteration)])
+  return [int(s) & 0x7FFFFFFF for s in sequence.generate_state(num_envs)]
+
+
+def default_num_workers() -> int:
+  """One worker per core this process may use."""
+  try:
+    return len(os.sched_getaffinity(0))
+  except AttributeError:  # Not Linux.
+    return os.cpu_count() or 1
+
+
+class BatchedEnvironment(abc.ABC):
+  """N environments stepped together; see the module docstring."""
+
+  num_envs: int
+  observation_size: int
+  action_size: int
+
+  @abc.abstractmethod
+  def reset(self, seeds: Sequence[int]) -> dm_env.TimeStep:
+    """Re-seeds every environment and starts a new episode in each."""
+
+  @abc.abstractmethod
+  def step(self, actions: np.ndarray) -> dm_env.TimeStep:
+    """Steps every environment with its row of `actions` ([N, A])."""
+
+  def close(self) -> None:
+    pass
+
+  def __enter__(self):
+    return self
+
+  def __exit__(self, *unused):
+    self.close()
+
+
+def _reseed(env, seed: int, factory: EnvironmentFactory):
+  """Re-seeds in place where the env exposes its RandomState; else rebuilds."""
+  random_state = getattr(env, 'random_state', None)
+  if isinstance(random_state, np.random.RandomState):
+    random_state.seed(seed)
+    return env
+  close = getattr(env, 'close', None)
+  if callable(close):
+    close()
+  return factory(seed=seed)
+
+
+def _stack(timesteps) -> tuple[np.ndarray, ...]:
+  step_type = np.array([int(ts.step_type) for ts in timesteps], np.int8)
+  reward = np.array(
+      [0.0 if ts.reward is None else ts.reward for ts in timesteps],
+      np.float32)
+  discount = np.array(
+      [1.0 if ts.discount is None else ts.discount for ts in timesteps],
+      np.float32)
+  obs = np.stack([observations.flatten_observation(ts.observation)
+                  for ts in timesteps])
+  return step_type, reward, discount, obs
+
+
+def _as_timestep(arrays) -> dm_env.TimeStep:
+  step_type, reward, discount, obs = arrays
+  return dm_env.TimeStep(step_type=step_type, reward=reward, discount=discount,
+                         observation=obs)
+
+
+class InProcessEnvironments(BatchedEnvironment):
+  """Environments stepped one after the other in this process."""
+
+  def __init__(self, factory: EnvironmentFactory, seeds: Sequence[int]):
+    self._factory = factory
+    self._envs = [factory(seed=int(s)) for s in seeds]
+    self.num_envs = len(self._envs)
+    self.observation_size = observations.observation_size(
+        self._envs[0].observation_spec())
+    self.action_size = int(np.prod(self._envs[0].action_spec().shape))
+
+  def reset_arrays(self, seeds):
+    if len(seeds) != self.num_envs:
+      raise ValueError(f'{len(seeds)} seeds for {self.num_envs} environments')
+    self._envs = [_reseed(env, s, self._factory)
+                  for env, s in zip(self._envs, seeds)]
+    return _stack([env.reset() for env in self._envs])
+
+  def step_arrays(self, actions):
+    actions = np.asarray(actions)
+    return _stack([env.step(a) for env, a in zip(self._envs, actions)])
+
+  def reset(self, seeds):
+    return _as_timestep(self.reset_arrays(seeds))
+
+  def step(self, actions):
+    return _as_timestep(self.step_arrays(actions))
+
+  def close(self):
+    for env in self._envs:
+      close = getattr(env, 'close', None)
+      if callable(close):
+        close()
+    self._envs = []
+
+
+def _worker(connection, factory, seeds):
+  """Worker process: owns some environments and answers commands."""
+  os.environ.setdefault('OMP_NUM_THREADS', '1')
+  try:
+    envs = InProcessEnvironments(factory, seeds)
+    connection.send(('ok', (envs.observation_size, envs.action_size)))
+    while True:
+      command, payload = connection.recv()
+      if command == 'step':
+        connection.send(('ok', envs.step_arrays(payload)))
+      elif command == 'reset':
+        connection.send(('ok', envs.reset_arrays(payload)))
+      elif command == 'close':
+        envs.close()
+        connection.send(('ok', None))
+        return
+      else:
+        raise ValueError(f'unknown command {command!r}')
+  except (KeyboardInterrupt, EOFError):
+    return
+  except Exception:  # pylint: disable=broad-except
+    # Everything goes back to the learner, which raises it with context.
+    try:
+      connection.send(('error', traceback.format_exc()))
+    except (BrokenPipeError, EOFError):
+      pass
+
+
+class ParallelEnvironments(BatchedEnvironment):
+  """Environments spread over worker processes, talking through pipes.
+
+  Environment i lives on worker i * num_workers // num_envs (contiguous
+  blocks). Each command goes to every worker before any answer is read, so
+  the workers step their blocks at the same time.
+  """
+
+  def __init__(self, factory: EnvironmentFactory, seeds: Sequence[int],
+               num_workers: Optional[int] = None):
+    num_envs = len(seeds)
+    num_workers = min(num_workers or default_num_workers(), num_envs)
+    bounds = np.linspace(0, num_envs, num_workers + 1).round().astype(int)
+    self._blocks = list(zip(bounds[:-1], bounds[1:]))
+    self.num_envs = num_envs
+    context = multiprocessing.get_context('spawn')
+    self._connections, self._processes = [], []
+    for start, stop in self._blocks:
+      parent, child = context.Pipe()
+      process = context.Process(
+          target=_worker, args=(child, factory, list(seeds[start:stop])),
+          daemon=True)
+      process.start()
+      child.close()
+      self._connections.append(parent)
+      self._processes.append(process)
+    specs = self._receive_all()
+    self.observation_size, self.action_size = specs[0]
+
+  def _receive_all(self):
+    results = []
+    for index, connection in enumerate(self._connections):
+      try:
+        status, payload = connection.recv()
+      except EOFError as error:
+        self.close()
+        raise RuntimeError(
+            f'environment worker {index} died (exit code '
+            f'{self._processes[index].exitcode})') from error
+      if status == 'error':
+        self.close()
+        raise RuntimeError(f'environment worker {index} failed:\n{payload}')
+      results.append(payload)
+    return results
+
+  def _concatenate(self, results):
+    return tuple(np.concatenate(parts) for parts in zip(*results))
+
+  def reset(self, seeds):
+    if len(seeds) != self.num_envs:
+      raise ValueError(f'{len(seeds)} seeds for {self.num_envs} environments')
+    for connection, (start, stop) in zip(self._connections, self._blocks):
+      connection.send(('reset', list(seeds[start:stop])))
+    return _as_timestep(self._concatenate(self._receive_all()))
+
+  def step(self, actions):
+    actions = np.asarray(actions)  # As given: in-process and workers agree.
+    for connection, (start, stop) in zip(self._connections, self._blocks):
+      connection.send(('step', actions[start:stop]))
+    return _as_timestep(self._concatenate(self._receive_all()))
+
+  def close(self):
+    for connection in self._connections:
+      try:
+        connection.send(('close', None))
+      except (BrokenPipeError, OSError):
+        pass
+    for connection, process in zip(self._connections, self._processes):
+      try:
+        if connection.poll(5):
+          connection.recv()
+      except (EOFError, OSError):
+        pass
+      process.join(timeout=5)
+      if process.is_alive():
+        process.terminate()
+        process.join(timeout=5)
+      connection.close()
+    self._connections, self._processes = [], []
+
+
+def make_batched_environment(factory: EnvironmentFactory, seeds: Sequence[int],
+                             num_workers: Optional[int] = None
+                             ) -> BatchedEnvironment:
+  """Worker processes if num_workers > 0 (None: one per core), else local."""
+  if num_workers == 0:
+    return InProcessEnvironments(factory, seeds)
+  return ParallelEnvironments(factory, seeds, num_workers)

@@ -1,0 +1,140 @@
+"""Checkpoints: round trip, atomic writes, clear errors, exact resume."""
+
+import os
+import zipfile
+
+import numpy as np
+import pytest
+
+from agents import checkpoint
+from agents import loggers
+from agents import training
+import toy_envs
+
+
+def sample_tree():
+  return {'params': {'w': np.arange(6, dtype=np.float32).reshape(2, 3),
+                     'b': np.zeros(3, np.float32)},
+          'step': (np.asarray(7, np.int32), np.asarray(0.5, np.float64))}
+
+
+def test_round_trip_keeps_values_dtypes_and_metadata(tmp_path):
+  path = str(tmp_path / 'c.npz')
+  checkpoint.save(path, sample_tree(), {'task': 'toy', 'samples': 10})
+  tree, metadata = checkpoint.load(path, template=sample_tree())
+  np.testing.assert_array_equal(tree['params']['w'],
+                                sample_tree()['params']['w'])
+  assert tree['step'][0].dtype == np.int32 and tree['step'][1] == 0.5
+  assert metadata['task'] == 'toy' and metadata['samples'] == 10
+  for key in ('format_version', 'code_version', 'date'):
+    assert key in metadata
+  with np.load(path, allow_pickle=False) as data:  # Plain arrays, no pickle.
+    assert all(data[name].dtype != object for name in data.files)
+
+
+def test_failed_write_leaves_the_previous_checkpoint(tmp_path, monkeypatch):
+  path = str(tmp_path / 'c.npz')
+  checkpoint.save(path, sample_tree(), {'samples': 1})
+
+  def crash(*args, **kwargs):
+    raise OSError('disk full')
+
+  monkeypatch.setattr(np, 'savez', crash)
+  with pytest.raises(OSError, match='disk full'):
+    checkpoint.save(path, sample_tree(), {'samples': 2})
+  assert checkpoint.read_metadata(path)['samples'] == 1
+  assert os.listdir(tmp_path) == ['c.npz']  # No temporary file left behind.
+
+
+def test_truncated_file_names_the_file(tmp_path):
+  path = str(tmp_path / 'c.npz')
+  checkpoint.save(path, sample_tree(), {})
+  with open(path, 'rb') as f:
+    content = f.read()
+  with open(path, 'wb') as f:
+    f.write(content[:len(content) // 2])
+  with pytest.raises(checkpoint.CheckpointError,
+                     match=r'c\.npz.*truncated or corrupt'):
+    checkpoint.load(path)
+
+
+def test_corrupted_bytes_are_detected(tmp_path):
+  path = str(tmp_path / 'c.npz')
+  checkpoint.save(path, {'w': np.zeros(1000, np.float32)}, {})
+  with zipfile.ZipFile(path) as archive:
+    info = archive.getinfo('tree/w.npy')
+  content = bytearray(open(path, 'rb').read())
+  content[info.header_offset + 200] ^= 0xFF  # Inside the array data.
+  open(path, 'wb').write(bytes(content))
+  with pytest.raises(checkpoint.CheckpointError, match=r'c\.npz'):
+    checkpoint.load(path)
+
+
+def test_mismatched_checkpoint_names_the_array(tmp_path):
+  path = str(tmp_path / 'c.npz')
+  checkpoint.save(path, sample_tree(), {'task': 'toy'})
+  other = sample_tree()
+  other['params']['w'] = np.zeros((3, 3), np.float32)
+  with pytest.raises(checkpoint.CheckpointError,
+                     match=r'params/w.*\(2, 3\).*\(3, 3\)'):
+    checkpoint.load(path, template=other)
+  del other['params']['b']
+  with pytest.raises(checkpoint.CheckpointError, match='unexpected'):
+    checkpoint.load(path, template=other)
+  with pytest.raises(checkpoint.CheckpointError,
+                     match="'task' is 'toy', expected 'blind'"):
+    checkpoint.load(path, expect={'task': 'blind'})
+
+
+def test_missing_and_foreign_files(tmp_path):
+  with pytest.raises(checkpoint.CheckpointError, match='no checkpoint file'):
+    checkpoint.load(str(tmp_path / 'nothing.npz'))
+  foreign = str(tmp_path / 'foreign.npz')
+  np.savez(foreign, a=np.zeros(2))
+  with pytest.raises(checkpoint.CheckpointError, match='no metadata'):
+    checkpoint.load(foreign)
+  pickled = str(tmp_path / 'pickled.npz')
+  np.savez(pickled, __metadata__=np.array([{'a': 1}], dtype=object))
+  with pytest.raises(checkpoint.CheckpointError, match='pickled.npz'):
+    checkpoint.load(pickled)
+
+
+def run(workdir, samples, resume):
+  config = toy_envs.tiny_config(num_envs=2, rollout_length=32,
+                                sequence_length=16)
+  return training.train(toy_envs.PointMass, 'point_mass', config, str(workdir),
+                     samples, seed=3, resume=resume, num_workers=0,
+                     checkpoint_interval_seconds=0.0, eval_episodes=0,
+                     show_progress=False, log=lambda _: None)
+
+
+def test_resumed_run_matches_uninterrupted_run(tmp_path):
+  run(tmp_path / 'straight', 3 * 64, resume=False)
+  run(tmp_path / 'resumed', 1 * 64, resume=False)
+  run(tmp_path / 'resumed', 3 * 64, resume=True)
+  straight, meta_a = checkpoint.load(
+      str(tmp_path / 'straight' / 'checkpoint.npz'))
+  resumed, meta_b = checkpoint.load(
+      str(tmp_path / 'resumed' / 'checkpoint.npz'))
+  assert meta_a['iterations'] == meta_b['iterations'] == 3
+  assert sorted(straight) == sorted(resumed)
+  for key in straight:
+    np.testing.assert_array_equal(straight[key], resumed[key], err_msg=key)
+  rows_a = loggers.read_csv(str(tmp_path / 'straight' / 'metrics.csv'))
+  rows_b = loggers.read_csv(str(tmp_path / 'resumed' / 'metrics.csv'))
+  assert [r['iteration'] for r in rows_b] == ['1', '2', '3']
+  for a, b in zip(rows_a, rows_b):
+    for key in ('episode_return', 'policy_loss', 'value_loss', 'approx_kl'):
+      assert a[key] == b[key], key
+
+
+def test_resume_refuses_a_different_config(tmp_path):
+  run(tmp_path, 64, resume=False)
+  config = toy_envs.tiny_config(num_envs=2, rollout_length=32,
+                                sequence_length=16, learning_rate=0.5)
+  with pytest.raises(checkpoint.CheckpointError, match="'config'"):
+    training.train(toy_envs.PointMass, 'point_mass', config, str(tmp_path), 128,
+                seed=3, resume=True, num_workers=0, eval_episodes=0,
+                show_progress=False, log=lambda _: None)
+  with pytest.raises(FileExistsError, match='--resume'):
+    run(tmp_path, 64, resume=False)

@@ -1,0 +1,112 @@
+"""Actor and critic: reset masking, shapes, sizes, fixed and learned std."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from agents import networks
+from agents.ppo import config as config_lib
+
+
+def make(**overrides):
+  config = config_lib.PPOConfig(**dict(
+      dict(hidden_sizes=(8, 8), critic_hidden_sizes=(8,)), **overrides))
+  nets = networks.make_networks(5, 3, config)
+  return nets, nets.init(jax.random.PRNGKey(0))
+
+
+def random_state(state, seed):
+  leaves, treedef = jax.tree.flatten(state)
+  keys = jax.random.split(jax.random.PRNGKey(seed), len(leaves))
+  return jax.tree.unflatten(
+      treedef, [jax.random.normal(k, l.shape) for k, l in zip(keys, leaves)])
+
+
+def test_reset_flag_zeroes_the_state_inside_an_unroll():
+  nets, params = make()
+  obs = jax.random.normal(jax.random.PRNGKey(1), (6, 2, 5))
+  first = np.zeros((6, 2), bool)
+  first[3, 0] = True  # Env 0 starts a new episode at t = 3.
+  state = random_state(nets.actor_initial_state(2), 2)
+  mean, _, _ = nets.actor_apply(params['actor'], obs, first, state)
+
+  # Env 0 from t = 3 on equals a fresh unroll of its tail from a zero state.
+  tail, _, _ = nets.actor_apply(params['actor'], obs[3:, :1],
+                                np.zeros((3, 1), bool),
+                                nets.actor_initial_state(1))
+  np.testing.assert_allclose(mean[3:, 0], tail[:, 0], rtol=1e-5, atol=1e-6)
+  # Env 1 never resets: its outputs depend on the carried state throughout.
+  zero_start, _, _ = nets.actor_apply(params['actor'], obs[:, 1:],
+                                      np.zeros((6, 1), bool),
+                                      nets.actor_initial_state(1))
+  assert not np.allclose(mean[:, 1], zero_start[:, 0])
+
+
+def test_reset_at_start_ignores_the_given_state_for_actor_and_critic():
+  nets, params = make()
+  obs = jax.random.normal(jax.random.PRNGKey(3), (4, 1, 5))
+  first = np.array([[True], [False], [False], [False]])
+  for apply, zero in ((nets.actor_apply, nets.actor_initial_state),
+                      (nets.critic_apply, nets.critic_initial_state)):
+    name = 'actor' if apply is nets.actor_apply else 'critic'
+    out_random = apply(params[name], obs, first, random_state(zero(1), 4))[0]
+    out_zero = apply(params[name], obs, first, zero(1))[0]
+    np.testing.assert_allclose(out_random, out_zero, rtol=1e-6)
+
+
+def test_unroll_equals_step_by_step():
+  nets, params = make()
+  obs = jax.random.normal(jax.random.PRNGKey(5), (5, 3, 5))
+  first = np.zeros((5, 3), bool)
+  first[0] = True
+  first[2, 1] = True
+  whole, _, _ = nets.actor_apply(params['actor'], obs, first,
+                                 nets.actor_initial_state(3))
+  state = nets.actor_initial_state(3)
+  for t in range(5):
+    step, _, state = nets.actor_apply(params['actor'], obs[t:t + 1],
+                                      first[t:t + 1], state)
+    np.testing.assert_allclose(step[0], whole[t], rtol=1e-5, atol=1e-6)
+
+
+def test_default_sizes_match_the_public_framework():
+  config = config_lib.PPOConfig()
+  nets = networks.make_networks(44, 10, config)
+  params = jax.eval_shape(nets.init, jax.random.PRNGKey(0))  # No compile.
+  count = lambda tree: sum(x.size for x in jax.tree.leaves(tree))
+  # PyTorch's LSTM has two bias vectors per layer (512 more for 2 x 64).
+  assert count(params['actor']) == 62090 - 512
+  assert count(params['critic']) == 61505 - 512
+
+
+def test_fixed_std_and_learned_std():
+  nets, params = make()
+  obs = jnp.zeros((1, 1, 5))
+  first = jnp.ones((1, 1), bool)
+  _, log_std, _ = nets.actor_apply(params['actor'], obs, first,
+                                   nets.actor_initial_state(1))
+  np.testing.assert_allclose(np.exp(log_std), 0.13, rtol=1e-6)
+  assert 'log_std' not in str(jax.tree_util.tree_structure(params['actor']))
+
+  nets, params = make(learn_std=True, init_std=0.5, max_log_std=-1.0)
+  leaves = jax.tree_util.tree_flatten_with_path(params['actor'])[0]
+  assert any('log_std' in jax.tree_util.keystr(p) for p, _ in leaves)
+  _, log_std, _ = nets.actor_apply(params['actor'], obs, first,
+                                   nets.actor_initial_state(1))
+  # log(0.5) is clamped to the upper bound.
+  np.testing.assert_allclose(log_std, -1.0)
+
+
+def test_feed_forward_core_has_no_memory():
+  nets, params = make(core='mlp')
+  obs = jax.random.normal(jax.random.PRNGKey(7), (4, 1, 5))
+  obs = obs.at[2].set(obs[0])  # Same input at t = 0 and t = 2.
+  mean, _, _ = nets.actor_apply(params['actor'], obs, np.zeros((4, 1), bool),
+                                nets.actor_initial_state(1))
+  np.testing.assert_allclose(mean[0], mean[2], rtol=1e-6)
+
+
+def test_unknown_core_is_refused():
+  with pytest.raises(ValueError, match='unknown core'):
+    make(core='gru')

@@ -1,0 +1,62 @@
+"""PPO learns a control task, and a memory task that only an LSTM can do."""
+
+import functools
+
+import numpy as np
+import pytest
+
+import toy_envs
+
+
+def mean_return(results, last):
+  return float(np.nanmean([r['episode_return'] for r in results[-last:]]))
+
+
+def test_learns_point_mass_with_mirror_loss():
+  # Random policy: about -1.6 per 40-step episode; a good one about 33.
+  config = toy_envs.tiny_config(
+      hidden_sizes=(32,), critic_hidden_sizes=(32,), num_envs=8,
+      rollout_length=128, sequence_length=32, num_minibatches=4, num_epochs=4,
+      discount=0.95, mirror_cost=1.0)
+  agent, results = toy_envs.train_iterations(toy_envs.PointMass, config, 45)
+  assert agent.learner.uses_mirror
+  assert results[0]['episode_return'] < 5.0
+  assert mean_return(results, 3) > 24.0
+  assert np.isfinite(results[-1]['mirror_loss'])
+
+
+MEMORY = functools.partial(toy_envs.CueRecall, delay=6)
+
+
+def memory_config(**overrides):
+  return toy_envs.tiny_config(**dict(dict(
+      hidden_sizes=(32,), critic_hidden_sizes=(32,), num_envs=8,
+      rollout_length=80, sequence_length=20, num_minibatches=4, num_epochs=4,
+      learning_rate=3e-3, critic_learning_rate=3e-3, max_grad_norm=1.0),
+      **overrides))
+
+
+@pytest.mark.parametrize('mode,length', [('chunks', 20), ('episodes', 8)])
+def test_lstm_recalls_a_cue(mode, length):
+  # Query reward is 1 - (a - cue)^2: at most ~0.91 under the 0.3 action noise.
+  _, results = toy_envs.train_iterations(
+      MEMORY, memory_config(sequence_mode=mode, sequence_length=length), 25)
+  assert mean_return(results, 5) > 0.6
+
+
+def test_feed_forward_policy_of_the_same_size_cannot_recall():
+  # Without memory the best answer is 0, worth 1 - 1 - 0.09 = -0.09.
+  _, results = toy_envs.train_iterations(MEMORY, memory_config(core='mlp'), 25)
+  assert mean_return(results, 5) < 0.2
+
+
+def test_first_minibatch_sees_ratio_one_and_kl_stop_skips_the_rest():
+  config = toy_envs.tiny_config(num_epochs=1, num_minibatches=1)
+  _, results = toy_envs.train_iterations(toy_envs.PointMass, config, 1)
+  assert results[0]['approx_kl'] == pytest.approx(0.0, abs=1e-7)
+  assert results[0]['clip_fraction'] == 0.0
+
+  config = toy_envs.tiny_config(num_epochs=3, num_minibatches=2, target_kl=1e-9)
+  _, results = toy_envs.train_iterations(toy_envs.PointMass, config, 1)
+  assert 1 <= results[0]['updates_applied'] < 6
+  assert results[0]['early_stopped'] == 1.0

@@ -1,0 +1,104 @@
+"""`python -m agents.train`: argument errors, and a real run on `blind`."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+import agents
+from agents import checkpoint
+from agents import loggers
+from agents import train
+
+cassie_suite = pytest.importorskip('cassie_suite')
+
+TINY = ['--set', 'hidden_sizes=16', '--set', 'critic_hidden_sizes=16',
+        '--set', 'num_envs=2', '--set', 'rollout_length=64',
+        '--set', 'sequence_length=32', '--set', 'num_minibatches=2',
+        '--set', 'num_epochs=2']
+
+
+def fails_with(capsys, argv, message):
+  with pytest.raises(SystemExit) as exit_info:
+    train.main(argv)
+  assert exit_info.value.code == 2
+  assert message in capsys.readouterr().err
+
+
+def test_bad_arguments_give_clear_messages(capsys, tmp_path):
+  workdir = str(tmp_path / 'run')
+  base = ['--samples', '100', '--workdir', workdir]
+  fails_with(capsys, ['--task', 'nonsense'] + base, "unknown task 'nonsense'")
+  fails_with(capsys, ['--task', 'blind', '--samples', 'lots', '--workdir',
+                      workdir], '--samples must be a number')
+  fails_with(capsys, ['--task', 'blind', '--samples', '-5', '--workdir',
+                      workdir], '--samples must be >= 1')
+  fails_with(capsys, ['--task', 'blind'] + base + ['--set', 'learning_rat=1'],
+             "unknown config field 'learning_rat'")
+  fails_with(capsys, ['--task', 'blind'] + base + ['--set', 'num_envs=many'],
+             '--set num_envs')
+  fails_with(capsys,
+             ['--task', 'blind'] + base + ['--set', 'sequence_length=60'],
+             'must divide')
+  fails_with(capsys, ['--task', 'blind'] + base + ['--resume'],
+             'no checkpoint file')
+  fails_with(capsys, ['--task', 'blind', '--workdir', workdir], '--samples')
+
+
+def test_overrides_are_typed():
+  config = train.config_from_overrides(
+      ['hidden_sizes=32,32', 'learn_std=true', 'target_kl=none',
+       'discount=0.9'])
+  assert config.hidden_sizes == (32, 32) and config.learn_std
+  assert config.target_kl is None and config.discount == 0.9
+
+
+def test_trains_blind_end_to_end_and_resumes(tmp_path):
+  workdir = str(tmp_path / 'blind')
+  command = [sys.executable, '-m', 'agents.train', '--task', 'blind',
+             '--samples', '256', '--workdir', workdir, '--num-workers', '2',
+             '--eval-episodes', '1'] + TINY
+  env = dict(os.environ, MUJOCO_GL='disable')
+  repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+  env['PYTHONPATH'] = repo + os.pathsep + env.get('PYTHONPATH', '')
+  done = subprocess.run(command, capture_output=True, text=True, env=env,
+                        cwd=repo, timeout=300, check=False)
+  assert done.returncode == 0, done.stderr[-3000:]
+  assert 'samples/s' in done.stderr
+  assert 'deterministic evaluation' in done.stdout
+  for name in ('checkpoint.npz', 'metrics.csv', 'learning_curve.png',
+               'eval.json'):
+    assert os.path.exists(os.path.join(workdir, name)), name
+  rows = loggers.read_csv(os.path.join(workdir, 'metrics.csv'))
+  assert [r['iteration'] for r in rows] == ['1', '2']
+  metadata = checkpoint.read_metadata(os.path.join(workdir, 'checkpoint.npz'))
+  assert metadata['task'] == 'blind' and metadata['samples'] == 256
+  assert metadata['iterations'] == 2 and metadata['seed'] == 0
+  assert metadata['mirror_loss']  # The world's mirror maps were found.
+
+  controller = agents.load_controller(workdir)
+  world = cassie_suite.load('blind', seed=1)
+  timestep = world.reset()
+  for _ in range(5):
+    timestep = world.step(controller.act(timestep))
+
+  # Asking for more samples with --resume continues the same run.
+  resumed = subprocess.run(
+      [sys.executable, '-m', 'agents.train', '--task', 'blind', '--samples',
+       '384', '--workdir', workdir, '--resume', '--num-workers', '0',
+       '--eval-episodes', '0', '--no-progress'],
+      capture_output=True, text=True, env=env, cwd=repo, timeout=300,
+      check=False)
+  assert resumed.returncode == 0, resumed.stderr[-3000:]
+  metadata = checkpoint.read_metadata(os.path.join(workdir, 'checkpoint.npz'))
+  assert metadata['iterations'] == 3
+
+
+def test_task_overrides_are_read_as_json():
+  from agents import train as train_cli
+  assert train_cli.task_overrides_from(["min_reward=0.4", "command=[0.8,0,0]", "terrain=gap"]) == {
+      "min_reward": 0.4, "command": (0.8, 0, 0), "terrain": "gap"}
+  import pytest as _pytest
+  with _pytest.raises(ValueError, match="key=value"):
+    train_cli.task_overrides_from(["min_reward"])

@@ -1,0 +1,74 @@
+"""Batched environments: seeding, auto-reset, workers equal to in-process."""
+
+import functools
+
+import numpy as np
+import pytest
+
+from agents import vector_env
+import toy_envs
+
+
+def test_seeds_are_deterministic_and_distinct():
+  a = vector_env.environment_seeds(0, 3, 8)
+  assert a == vector_env.environment_seeds(0, 3, 8)
+  assert len(set(a)) == 8
+  assert a != vector_env.environment_seeds(0, 4, 8)
+  assert a != vector_env.environment_seeds(1, 3, 8)
+
+
+def test_auto_reset_follows_dm_env_semantics():
+  envs = vector_env.InProcessEnvironments(
+      functools.partial(toy_envs.CueRecall, delay=2), [1, 2])
+  ts = envs.reset([1, 2])
+  assert ts.first().all() and ts.observation.shape == (2, 2)
+  step_types = []
+  for _ in range(4):
+    ts = envs.step(np.zeros((2, 1)))
+    step_types.append(ts.step_type.tolist())
+  # Two transitions and a LAST (discount 0), then the auto-reset slot FIRST.
+  assert [s[0] for s in step_types] == [1, 1, 2, 0]
+  assert ts.reward[0] == 0.0 and ts.discount[0] == 1.0
+
+
+def run(envs, seeds, steps=60):
+  rng = np.random.RandomState(0)
+  out = [envs.reset(seeds)]
+  for _ in range(steps):
+    out.append(envs.step(rng.uniform(-1, 1, size=(len(seeds), 2))))
+  return out
+
+
+def test_reset_reseeds_so_episodes_replay_exactly():
+  seeds = vector_env.environment_seeds(0, 0, 3)
+  envs = vector_env.InProcessEnvironments(toy_envs.PointMass, [7, 8, 9])
+  first, second = run(envs, seeds), run(envs, seeds)
+  for a, b in zip(first, second):
+    np.testing.assert_array_equal(a.observation, b.observation)
+
+
+def test_worker_processes_match_in_process_environments():
+  seeds = vector_env.environment_seeds(5, 1, 3)
+  local = run(vector_env.InProcessEnvironments(toy_envs.PointMass, seeds),
+              seeds)
+  with vector_env.ParallelEnvironments(toy_envs.PointMass, seeds,
+                                       num_workers=2) as envs:
+    assert envs.observation_size == 4 and envs.action_size == 2
+    remote = run(envs, seeds)
+  for a, b in zip(local, remote):
+    for field in ('step_type', 'reward', 'discount', 'observation'):
+      np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+
+
+class Broken(toy_envs.PointMass):
+
+  def step(self, action):
+    raise RuntimeError('physics exploded')
+
+
+def test_worker_error_is_raised_with_its_traceback():
+  envs = vector_env.ParallelEnvironments(Broken, [0, 1], num_workers=1)
+  envs.reset([0, 1])
+  with pytest.raises(RuntimeError, match='physics exploded'):
+    envs.step(np.zeros((2, 2)))
+  envs.close()

@@ -12,6 +12,7 @@ differs.
 
 import datetime
 import functools
+import hashlib
 import importlib.metadata
 import io
 import json
@@ -154,6 +155,17 @@ def _read(path: str) -> tuple[dict[str, np.ndarray], dict]:
   flat = {k[len(_ARRAY_PREFIX):]: v for k, v in arrays.items()
           if k.startswith(_ARRAY_PREFIX)}
   return flat, metadata
+
+
+def file_sha256(path: str) -> str:
+  """The SHA-256 of a checkpoint file's bytes, as hex."""
+  if not os.path.isfile(path):
+    raise CheckpointError(f'{path}: no checkpoint file there')
+  digest = hashlib.sha256()
+  with open(path, 'rb') as f:
+    for block in iter(lambda: f.read(1 << 20), b''):
+      digest.update(block)
+  return digest.hexdigest()
 
 
 def read_metadata(path: str) -> dict:

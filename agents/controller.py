@@ -5,7 +5,7 @@ drives a policy: no batching, no critic, one dm_env time step at a time.
 """
 
 import os
-from typing import Optional
+from typing import Any, NamedTuple, Optional
 
 import dm_env
 import jax
@@ -18,6 +18,7 @@ from agents import networks as networks_lib
 from agents import normalization
 from agents import observations
 from agents.ppo import config as config_lib
+
 
 class Controller:
   """Runs the actor network step by step, carrying its recurrent state.
@@ -92,9 +93,27 @@ def resolve_checkpoint_path(path: str) -> str:
   return path
 
 
-def load_controller(path: str, deterministic: bool = True,
-                    seed: int = 0) -> Controller:
-  """Builds a `Controller` from a checkpoint written by `agents.train`."""
+class Policy(NamedTuple):
+  """A trained actor as a checkpoint holds it.
+
+  Attributes:
+    networks: the actor and critic functions (only the actor is used).
+    params: the actor's parameters (jax arrays).
+    normalizer: the observation normaliser it was trained with.
+    config: its PPOConfig.
+    metadata: the checkpoint's metadata.
+    path: the checkpoint file.
+  """
+  networks: networks_lib.PPONetworks
+  params: Any
+  normalizer: normalization.NormalizerParams
+  config: config_lib.PPOConfig
+  metadata: dict
+  path: str
+
+
+def load_policy(path: str) -> Policy:
+  """Reads the actor of a checkpoint written by `agents.train`."""
   path = resolve_checkpoint_path(path)
   flat, metadata = checkpoint.load(path)
   try:
@@ -122,6 +141,25 @@ def load_controller(path: str, deterministic: bool = True,
     raise checkpoint.CheckpointError(
         f'{path}: normaliser has {statistics.mean.shape} values, metadata says '
         f'{observation_size}')
-  normalizer = statistics.params(config.normalize_observations)
-  return Controller(networks, jax.tree.map(jnp.asarray, actor_params),
-                    normalizer, config, metadata, deterministic, seed)
+  return Policy(networks, jax.tree.map(jnp.asarray, actor_params),
+                statistics.params(config.normalize_observations), config,
+                metadata, path)
+
+
+def load_controller(path: str, deterministic: bool = True, seed: int = 0,
+                    blind: Optional[str] = None):
+  """Builds a `Controller` from a checkpoint written by `agents.train`.
+
+  A residual controller's checkpoint (one trained with `--blind`) gives the
+  composition of its frozen blind controller and the residual instead
+  (`agents.residual.ResidualController`, the same interface); `blind` then
+  says where the blind checkpoint is, if not at the path its metadata
+  records.
+  """
+  policy = load_policy(path)
+  controller = Controller(policy.networks, policy.params, policy.normalizer,
+                          policy.config, policy.metadata, deterministic, seed)
+  if 'blind' not in policy.metadata:
+    return controller
+  from agents import residual  # pylint: disable=g-import-not-at-top
+  return residual.compose_controller(controller, policy.path, blind)

@@ -6,9 +6,9 @@ the step, so one unroll may run across several episodes. Acting uses the same
 function with T = 1, so training and acting cannot drift apart.
 
 Actor and critic are separate transforms with separate parameters (as in the
-public framework). A later residual controller can wrap a frozen actor's
-`apply` and add a second actor's output to it; nothing here assumes that the
-actor is the only policy.
+public framework). The actor of a residual controller is an ordinary actor
+whose output is added to a frozen controller's (`agents.residual`); only its
+last layer starts differently, at zero.
 """
 
 import dataclasses
@@ -59,13 +59,15 @@ def unroll(core: hk.RNNCore, inputs, first, state):
   return hk.dynamic_unroll(hk.ResetCore(core), (inputs, first), state)
 
 
-def _actor_fn(inputs, first, state, *, action_size, config):
+def _actor_fn(inputs, first, state, *, action_size, config, residual):
   core = make_core(config.core, config.hidden_sizes)
   features, state = unroll(core, inputs, first, state)
   # A small last layer starts the policy near zero offsets, i.e. near the
-  # walker's standing PD targets, instead of at large random targets.
-  mean = hk.Linear(action_size, w_init=hk.initializers.VarianceScaling(0.01),
-                   name='mean')(features)
+  # walker's standing PD targets, instead of at large random targets; a
+  # residual's starts at zero, so the composition starts as its base.
+  w_init = (jnp.zeros if residual
+            else hk.initializers.VarianceScaling(0.01))
+  mean = hk.Linear(action_size, w_init=w_init, name='mean')(features)
   if config.learn_std:
     log_std = hk.get_parameter(
         'log_std', (action_size,), init=hk.initializers.Constant(
@@ -113,11 +115,21 @@ def _zero_state_fn(kind, hidden_sizes):
 
 
 def make_networks(observation_size: int, action_size: int,
-                  config: config_lib.PPOConfig) -> PPONetworks:
-  """Builds the actor and critic described by `config`."""
+                  config: config_lib.PPOConfig,
+                  residual: bool = False) -> PPONetworks:
+  """Builds the actor and critic described by `config`.
+
+  Args:
+    observation_size: length of the flat observation.
+    action_size: length of the action.
+    config: the layer sizes and the Gaussian's settings.
+    residual: the actor's output is added to a frozen controller's; its last
+      layer is then initialised to zero (only `init` differs, so a
+      checkpoint loads the same either way).
+  """
   actor = hk.without_apply_rng(hk.transform(
       lambda o, f, s: _actor_fn(o, f, s, action_size=action_size,
-                                config=config)))
+                                config=config, residual=residual)))
   critic = hk.without_apply_rng(hk.transform(
       lambda o, f, s: _critic_fn(o, f, s, config=config)))
   actor_initial_state = _zero_state_fn(config.core, config.hidden_sizes)

@@ -2,12 +2,16 @@
 
   python -m agents.train --task blind --samples 2e6 --workdir runs/blind \
       [--resume] [--seed 0] [--num-workers N] [--set field=value ...]
+  python -m agents.train --task visual_combined --blind controllers/blind \
+      --samples 2e6 --workdir runs/combined
 
 The work directory receives metrics.csv (one row per iteration),
 learning_curve.png beside it, checkpoint.npz (every few minutes and at the
 end) and eval.json (a short deterministic evaluation at the end). `--resume`
 continues from checkpoint.npz; with the same seed the result is the same as
-an uninterrupted run.
+an uninterrupted run. `--blind` trains a residual controller on a frozen
+blind controller (`agents.residual`); a resumed residual run finds its blind
+controller where the checkpoint recorded it unless --blind says otherwise.
 
 This module stays light on purpose: environment worker processes are
 spawned, and spawning re-imports the main module, so JAX and the learner are
@@ -132,6 +136,9 @@ def make_parser() -> argparse.ArgumentParser:
                       help='override of the task, passed to cassie_suite.load '
                            '(repeatable; the value is read as JSON, else a '
                            'string), e.g. --env min_reward=0.4')
+  parser.add_argument('--blind', default=None, metavar='CHECKPOINT',
+                      help='train a residual controller on this frozen blind '
+                           'controller (checkpoint file or run directory)')
   parser.add_argument('--checkpoint-minutes', type=float, default=5.0,
                       help='minutes between checkpoints (default 5)')
   parser.add_argument('--eval-episodes', type=_non_negative_int, default=3,
@@ -148,6 +155,7 @@ def main(argv=None) -> int:
   os.environ.setdefault('MUJOCO_GL', 'disable')
   # pylint: disable=g-import-not-at-top
   from agents import checkpoint
+  from agents import residual
   from agents import training
   try:
     import cassie_suite
@@ -158,6 +166,7 @@ def main(argv=None) -> int:
                  f'{", ".join(cassie_suite.ALL_TASKS)}')
   checkpoint_path = os.path.join(args.workdir, agents.CHECKPOINT_NAME)
   seed = args.seed
+  blind = args.blind
   try:
     overrides = task_overrides_from(args.env)
     cassie_suite.load(args.task, **overrides).close()  # bad overrides fail here, clearly
@@ -172,6 +181,8 @@ def main(argv=None) -> int:
       config = config_lib.PPOConfig.from_dict(metadata['config'])
       if seed is None:
         seed = int(metadata['seed'])
+      if 'blind' in metadata:
+        blind = residual.recorded_blind(metadata, checkpoint_path, blind)
     else:
       config = config_from_overrides(args.set)
   except (ValueError, KeyError) as error:
@@ -184,7 +195,7 @@ def main(argv=None) -> int:
         num_workers=args.num_workers,
         checkpoint_interval_seconds=60.0 * args.checkpoint_minutes,
         eval_episodes=args.eval_episodes, show_progress=not args.no_progress,
-        task_overrides=overrides)
+        task_overrides=overrides, blind=blind)
   except (FileExistsError, FileNotFoundError,
           checkpoint.CheckpointError) as error:
     print(f'error: {error}', file=sys.stderr)

@@ -24,6 +24,7 @@ from agents import mirror as mirror_lib
 from agents import observations
 from agents import plotting
 from agents import progress as progress_lib
+from agents import residual
 from agents import vector_env
 from agents.ppo import agent as agent_lib
 from agents.ppo import config as config_lib
@@ -82,7 +83,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
           checkpoint_interval_seconds: float = 300.0,
           eval_episodes: int = 3, show_progress: bool = True,
           log: Callable[[str], None] = print,
-          task_overrides: Optional[dict] = None) -> dict:
+          task_overrides: Optional[dict] = None,
+          blind: Optional[str] = None) -> dict:
   """Runs (or resumes) training; returns the final evaluation summary.
 
   Args:
@@ -102,6 +104,10 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
     log: where one-line messages go.
     task_overrides: the keyword overrides `factory` passes to the task (e.g.
       {'min_reward': 0.4}), recorded in (and checked against) checkpoints.
+    blind: a blind controller's checkpoint (file or run directory): train a
+      residual controller on it, frozen (`agents.residual`). Checkpoints
+      record its path and checksum; on resume it must be the same file
+      content as recorded.
   """
   task_overrides = dict(task_overrides or {})
   config.validate()
@@ -124,8 +130,10 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   if callable(close):
     close()
 
+  frozen = (residual.load_blind(blind, layout, action_size)
+            if blind is not None else None)
   agent = agent_lib.make_agent(config, observation_size, action_size, seed,
-                               mirror_maps)
+                               mirror_maps, frozen)
   elapsed_before = 0.0
   if resume:
     state, metadata = checkpoint.load(
@@ -135,6 +143,12 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
                 'config': json.loads(json.dumps(config.to_dict())),
                 'observation_size': observation_size,
                 'action_size': action_size})
+    recorded = (metadata.get('blind') or {}).get('sha256')
+    if recorded != (frozen.sha256 if frozen else None):
+      raise checkpoint.CheckpointError(
+          f'{checkpoint_path}: trained on blind controller sha256 {recorded}, '
+          f'resumed with {frozen.path if frozen else "none"} (sha256 '
+          f'{frozen.sha256 if frozen else None})')
     agent.learner.restore(state)
     agent.actor.update()
     elapsed_before = float(metadata.get('elapsed_seconds', 0.0))
@@ -159,7 +173,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
         # A list, not a dict: JSON key sorting must not reorder it.
         'observation_layout': [[k, v] for k, v in layout.items()],
         'observation_size': observation_size, 'action_size': action_size,
-        'mirror_loss': agent.learner.uses_mirror})
+        'mirror_loss': agent.learner.uses_mirror,
+        **({'blind': frozen.record()} if frozen else {})})
     plotting.plot_learning_curve(
         metrics_path, os.path.join(workdir, CURVE_NAME),
         title=f'{task} (seed {seed})')

@@ -70,7 +70,11 @@ class BatchedEnvironment(abc.ABC):
 
 
 def _reseed(env, seed: int, factory: EnvironmentFactory):
-  """Re-seeds in place where the env exposes its RandomState; else rebuilds."""
+  """Re-seeds in place where the env can be (its RandomState, or `reseed`); else rebuilds."""
+  reseed = getattr(env, 'reseed', None)
+  if callable(reseed):
+    reseed(seed)
+    return env
   random_state = getattr(env, 'random_state', None)
   if isinstance(random_state, np.random.RandomState):
     random_state.seed(seed)

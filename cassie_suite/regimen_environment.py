@@ -16,12 +16,22 @@ class RegimenEnvironment(dm_env.Environment):
   def __init__(self, regimen, make, seed=None):
     self._regimen = regimen
     self._make = make
-    seq = np.random.SeedSequence(seed)
-    draw_seed, *terrain_seeds = seq.spawn(1 + len(regimen.terrains))
-    self._random_state = np.random.RandomState(draw_seed.generate_state(1)[0])
-    self._seeds = {t: int(s.generate_state(1)[0]) for t, s in zip(regimen.terrains, terrain_seeds)}
     self._envs = {}
-    self._current = self._env(regimen.terrains[0])
+    self.reseed(seed)
+
+  def reseed(self, seed):
+    """Puts the environment in the state `RegimenEnvironment(..., seed)` starts in.
+
+    Environments already built are reseeded in place (no recompile).
+    """
+    seq = np.random.SeedSequence(seed)
+    draw_seed, *terrain_seeds = seq.spawn(1 + len(self._regimen.terrains))
+    self._random_state = np.random.RandomState(draw_seed.generate_state(1)[0])
+    self._seeds = {t: int(s.generate_state(1)[0])
+                   for t, s in zip(self._regimen.terrains, terrain_seeds)}
+    for terrain, env in self._envs.items():
+      env.random_state.seed(self._seeds[terrain])
+    self._current = self._env(self._regimen.terrains[0])
     self._reset_next_step = True
 
   def _env(self, terrain):

@@ -96,3 +96,20 @@ def test_height_map_mirror_flips_across():
   flat_obs = np.r_[np.zeros(46), hm.ravel()]
   mirrored = flat_obs[maps.obs_perm] * maps.obs_sign
   np.testing.assert_array_equal(mirrored[46:].reshape(20, 30), hm[::-1])
+
+
+def test_reseed_replays_a_fresh_environment():
+  def episodes(env):
+    out = []
+    for _ in range(4):
+      ts = env.reset()
+      out.append((env.task.terrain_name, env.task.difficulty,
+                  np.concatenate(list(ts.observation.values()))))
+    return out
+  used = cassie_suite.load("visual_multi", seed=5)
+  episodes(used)  # advance it
+  used.reseed(9)
+  fresh = cassie_suite.load("visual_multi", seed=9)
+  for (t1, d1, o1), (t2, d2, o2) in zip(episodes(used), episodes(fresh)):
+    assert t1 == t2 and d1 == d2
+    np.testing.assert_array_equal(o1, o2)

@@ -3,6 +3,9 @@
 It acts in N environments at once, carries the actor's and critic's LSTM
 states (and, for the mirror loss, the actor's state on the mirrored
 observation stream), and records a rollout of fixed length for the learner.
+On a frozen blind controller (`agents.residual`) the same call also runs the
+blind controller, carries its LSTM state, and sends blind + residual to the
+environments while the rollout records the residual alone.
 """
 
 from typing import Any, NamedTuple, Optional
@@ -22,18 +25,35 @@ from agents.ppo import rollout as rollout_lib
 
 
 class PolicyOutput(NamedTuple):
+  """One control step of the policy in every environment.
+
+  Attributes:
+    action: the sampled (or mean) action of the learnt Gaussian.
+    mean: its mean.
+    log_std: its log-std.
+    log_prob: the log-probability of `action`.
+    value: the critic's value.
+    env_action: what the environments receive: `action`, plus the blind
+      controller's mean action when there is one.
+  """
   action: jnp.ndarray
   mean: jnp.ndarray
   log_std: jnp.ndarray
   log_prob: jnp.ndarray
   value: jnp.ndarray
+  env_action: jnp.ndarray
 
 
 def make_policy_step(networks: networks_lib.PPONetworks,
                      config: config_lib.PPOConfig,
-                     mirror_maps: Optional[mirror_lib.MirrorMaps]):
+                     mirror_maps: Optional[mirror_lib.MirrorMaps],
+                     blind: Optional[Any] = None):
   """Returns the jitted step(params, normalizer, obs [N,D], first [N], state,
-  key, t, deterministic) -> (PolicyOutput, state)."""
+  key, t, deterministic) -> (PolicyOutput, state).
+
+  With a `blind` controller (`agents.residual.FrozenBlind`), `params` and
+  `state` also hold its entry 'blind' (its variables and LSTM state).
+  """
 
   def step(params, normalizer, observation, first, state, key, t,
            deterministic=False):
@@ -58,7 +78,13 @@ def make_policy_step(networks: networks_lib.PPONetworks,
       noise = jax.random.normal(jax.random.fold_in(key, t), mean.shape)
       action = mean + jnp.exp(log_std) * noise
     log_prob = losses.gaussian_log_prob(action, mean, log_std)
-    return PolicyOutput(action, mean, log_std, log_prob, value), new_state
+    env_action = action
+    if blind is not None:
+      blind_action, new_state['blind'] = blind.step(
+          params['blind'], observation, first[0], state['blind'])
+      env_action = action + blind_action
+    return (PolicyOutput(action, mean, log_std, log_prob, value, env_action),
+            new_state)
 
   return jax.jit(step, static_argnames='deterministic')
 
@@ -68,19 +94,23 @@ class RolloutActor(core.Actor):
 
   The recurrent state is reset where a time step is FIRST (inside the
   network, from the flag), so the actor itself never special-cases episode
-  boundaries.
+  boundaries. A frozen `blind` controller's variables come from it, not from
+  the variable source, and its LSTM state is carried with the others but
+  never stored for the learner, which does not unroll it.
   """
 
   def __init__(self, networks: networks_lib.PPONetworks,
                config: config_lib.PPOConfig,
                variable_source: core.VariableSource, zero_state, num_envs: int,
-               seed: int, mirror_maps: Optional[mirror_lib.MirrorMaps] = None):
+               seed: int, mirror_maps: Optional[mirror_lib.MirrorMaps] = None,
+               blind: Optional[Any] = None):
     self._config = config
     self._source = variable_source
     self._zero_state = zero_state
     self._num_envs = num_envs
+    self._blind = blind
     self._base_key = jax.random.fold_in(jax.random.PRNGKey(seed), 1)
-    self._step = make_policy_step(networks, config, mirror_maps)
+    self._step = make_policy_step(networks, config, mirror_maps, blind)
     self._length = config.rollout_length
     self._store_states = config.sequence_mode == 'chunks'
     self._params = self._normalizer = None
@@ -94,6 +124,8 @@ class RolloutActor(core.Actor):
     names = ['params', 'normalizer', 'iteration']
     self._params, self._normalizer, self._iteration = (
         self._source.get_variables(names))
+    if self._blind is not None:
+      self._params = dict(self._params, blind=self._blind.variables)
 
   @property
   def rollout_complete(self) -> bool:
@@ -102,6 +134,8 @@ class RolloutActor(core.Actor):
   def observe_first(self, timestep: dm_env.TimeStep) -> None:
     """Starts a rollout: every environment must be at a FIRST step."""
     self._state = self._zero_state(self._num_envs)
+    if self._blind is not None:
+      self._state['blind'] = self._blind.initial_state(self._num_envs)
     self._key = jax.random.fold_in(self._base_key, self._iteration)
     self._timestep = timestep
     self._t = 0
@@ -119,11 +153,12 @@ class RolloutActor(core.Actor):
     if self._t >= self._length:
       raise RuntimeError('rollout is full; call update() before acting on')
     if self._store_states and self._t % self._config.sequence_length == 0:
-      self._buffer.store_state(self._t, self._state)
+      self._buffer.store_state(self._t, {
+          k: v for k, v in self._state.items() if k != 'blind'})
     output, self._state = self._policy(observation)
     output = jax.tree.map(np.asarray, output)
     self._buffer.store_step(self._t, observation, self._timestep, output)
-    return output.action
+    return output.env_action
 
   def observe(self, action, next_timestep: dm_env.TimeStep) -> None:
     del action  # Recorded in select_action, with its log-probability.

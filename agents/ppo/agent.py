@@ -1,7 +1,7 @@
 """An agent is an actor that learns: it runs the learner when a rollout is
 full (Acme's `Agent`, without the replay machinery)."""
 
-from typing import Optional
+from typing import Any, Optional
 
 import dm_env
 
@@ -38,14 +38,21 @@ class PPOAgent(core.Actor):
 
 def make_agent(config: config_lib.PPOConfig, observation_size: int,
                action_size: int, seed: int,
-               mirror_maps: Optional[mirror_lib.MirrorMaps] = None) -> PPOAgent:
-  """Builds networks, learner and actor for a batch of `config.num_envs`."""
+               mirror_maps: Optional[mirror_lib.MirrorMaps] = None,
+               blind: Optional[Any] = None) -> PPOAgent:
+  """Builds networks, learner and actor for a batch of `config.num_envs`.
+
+  With a frozen `blind` controller (`agents.residual.FrozenBlind`) the
+  networks learn a residual on it: the actor's output layer starts at zero
+  and the actor adds the blind controller's action to it.
+  """
   config.validate()
   if mirror_maps is not None:
     mirror_maps.validate(observation_size, action_size)
-  networks = networks_lib.make_networks(observation_size, action_size, config)
+  networks = networks_lib.make_networks(observation_size, action_size, config,
+                                        residual=blind is not None)
   learner = learning.PPOLearner(networks, config, seed, mirror_maps)
   actor = acting.RolloutActor(
       networks, config, learner, learner.zero_state, config.num_envs, seed,
-      mirror_maps if learner.uses_mirror else None)
+      mirror_maps if learner.uses_mirror else None, blind)
   return PPOAgent(actor, learner)

@@ -1,0 +1,229 @@
+"""The residual visual controller on a frozen blind controller (issue 7)."""
+
+import functools
+import os
+import shutil
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import agents
+from agents import checkpoint
+from agents import environment_loop
+from agents import networks as networks_lib
+from agents import normalization
+from agents import observations
+from agents import residual
+from agents import train
+from agents import training
+from agents import vector_env
+from agents.ppo import acting
+from agents.ppo import agent as agent_lib
+from agents.ppo import config as config_lib
+
+cassie_suite = pytest.importorskip('cassie_suite')
+
+TINY = dict(num_envs=2, rollout_length=64, sequence_length=32,
+            num_minibatches=1, num_epochs=1, hidden_sizes=(8,),
+            critic_hidden_sizes=(8,))
+TINY_ARGS = [a for k, v in TINY.items() for a in (
+    '--set', f'{k}={",".join(map(str, v)) if isinstance(v, tuple) else v}')]
+# Flat ground and 10-step episodes: several episode starts in 64 steps.
+SHORT_VISUAL = functools.partial(cassie_suite.load, 'visual_standard',
+                                 terrain='flat', time_limit=0.2)
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def visual_layout():
+  env = SHORT_VISUAL()
+  layout = observations.observation_layout(env.observation_spec())
+  env.close()
+  return layout
+
+
+@pytest.fixture(scope='module')
+def blind_path(tmp_path_factory):
+  """A tiny blind controller: one iteration of training on `blind`."""
+  workdir = str(tmp_path_factory.mktemp('blind'))
+  training.train(functools.partial(cassie_suite.load, 'blind'), 'blind',
+                 config_lib.PPOConfig(**TINY), workdir, 1, num_workers=0,
+                 eval_episodes=0, show_progress=False, log=lambda _: None)
+  return os.path.join(workdir, agents.CHECKPOINT_NAME)
+
+
+@pytest.fixture(scope='module')
+def residual_run(blind_path, tmp_path_factory):
+  """`python -m agents.train --task visual_combined --blind COPY` (tiny)."""
+  root = tmp_path_factory.mktemp('residual')
+  blind_copy = str(root / 'blind' / agents.CHECKPOINT_NAME)
+  os.makedirs(os.path.dirname(blind_copy))
+  shutil.copy(blind_path, blind_copy)
+  workdir = str(root / 'run')
+  env = dict(os.environ, MUJOCO_GL='disable',
+             PYTHONPATH=REPO + os.pathsep + os.environ.get('PYTHONPATH', ''))
+  done = subprocess.run(
+      [sys.executable, '-m', 'agents.train', '--task', 'visual_combined',
+       '--blind', os.path.dirname(blind_copy), '--samples', '100',
+       '--workdir', workdir, '--num-workers', '0', '--eval-episodes', '1',
+       '--no-progress'] + TINY_ARGS,
+      capture_output=True, text=True, env=env, cwd=REPO, timeout=300,
+      check=False)
+  return done, workdir, blind_copy
+
+
+def visual_episode_timesteps(seed, steps=25):
+  """Time steps of a short visual task under small random actions."""
+  env = SHORT_VISUAL(seed=seed)
+  rng = np.random.RandomState(seed)
+  timesteps = [env.reset()]
+  for _ in range(steps):
+    timesteps.append(env.step(0.05 * rng.randn(12)))
+  return timesteps
+
+
+def test_train_command_runs_end_to_end_on_a_visual_task(residual_run):
+  done, workdir, blind_copy = residual_run
+  assert done.returncode == 0, done.stderr[-3000:]
+  assert 'deterministic evaluation' in done.stdout
+  metadata = checkpoint.read_metadata(os.path.join(workdir, 'checkpoint.npz'))
+  assert metadata['task'] == 'visual_combined'
+  assert metadata['observation_size'] == 646 and metadata['action_size'] == 12
+  assert metadata['blind'] == {
+      'path': blind_copy, 'absolute_path': blind_copy,
+      'sha256': checkpoint.file_sha256(blind_copy)}
+  controller = agents.load_controller(workdir)
+  assert isinstance(controller, residual.ResidualController)
+  env = cassie_suite.load('visual_combined', seed=2)
+  timestep = env.reset()
+  for _ in range(5):
+    action = controller.act(timestep)
+    assert action.shape == (12,) and np.all(np.isfinite(action))
+    timestep = env.step(action)
+
+
+def test_a_zero_residual_acts_as_the_blind_controller(blind_path,
+                                                      residual_run):
+  _, workdir, _ = residual_run
+  composed = agents.load_controller(workdir)
+  params = composed.residual._params  # pylint: disable=protected-access
+  params['mean'] = jax.tree.map(jnp.zeros_like, params['mean'])
+  blind = agents.load_controller(blind_path)
+  for seed in (0, 1):
+    for timestep in visual_episode_timesteps(seed):
+      first_46 = dict(list(timestep.observation.items())[:4])
+      assert sum(v.size for v in first_46.values()) == 46
+      expected = blind.act(timestep._replace(observation=first_46))
+      got = composed.act(timestep)
+      np.testing.assert_array_equal(got[:10], expected)
+      np.testing.assert_array_equal(got[10:], 0.0)
+
+
+def test_acting_adds_the_blind_controller_and_resets_its_state(blind_path):
+  """The batched acting step, as in rollouts: N environments, auto-resets."""
+  config = config_lib.PPOConfig(**TINY)
+  envs = vector_env.InProcessEnvironments(SHORT_VISUAL, [3, 4])
+  frozen = residual.load_blind(blind_path, visual_layout(), 12)
+  networks = networks_lib.make_networks(646, 12, config, residual=True)
+  params = networks.init(jax.random.PRNGKey(0))
+  # The residual starts at zero: the composition starts as the blind one.
+  for leaf in jax.tree.leaves(params['actor']['mean']):
+    np.testing.assert_array_equal(leaf, 0.0)
+  params['blind'] = frozen.variables
+  step = acting.make_policy_step(networks, config, None, frozen)
+  state = {'actor': networks.actor_initial_state(2),
+           'critic': networks.critic_initial_state(2),
+           'blind': frozen.initial_state(2)}
+  normalizer = normalization.RunningStatistics.create(646).params()
+  controllers = [agents.load_controller(blind_path) for _ in range(2)]
+  timestep = envs.reset([3, 4])
+  firsts = 0
+  for t in range(25):
+    output, state = step(params, normalizer, jnp.asarray(timestep.observation),
+                         jnp.asarray(timestep.first()), state,
+                         jax.random.PRNGKey(0), t, deterministic=True)
+    firsts += int(timestep.first().sum())
+    for i, controller in enumerate(controllers):
+      expected = controller.act(timestep._replace(
+          step_type=timestep.step_type[i],
+          observation=timestep.observation[i, :46]))
+      # Float32 rounding apart: XLA compiles the batched step and the
+      # controller's differently (the controller's own function run eagerly
+      # differs from it by as much, ~1e-9).
+      np.testing.assert_allclose(output.env_action[i, :10], expected,
+                                 rtol=1e-5, atol=1e-8)
+      np.testing.assert_array_equal(output.env_action[i, 10:], 0.0)
+    timestep = envs.step(np.asarray(output.env_action))
+  assert firsts >= 4  # Episode starts inside the run, not only at its start.
+  np.testing.assert_array_equal(
+      frozen.indices, np.arange(46))  # By name: the blind prefix.
+  envs.close()
+
+
+def test_frozen_blind_parameters_are_bit_identical_after_updates(blind_path):
+  config = config_lib.PPOConfig(**TINY)
+  envs = vector_env.InProcessEnvironments(SHORT_VISUAL, [5, 6])
+  frozen = residual.load_blind(blind_path, visual_layout(), 12)
+  agent = agent_lib.make_agent(config, 646, 12, 0, None, frozen)
+  before = jax.tree.map(np.array, agent.learner.save()['params'])
+  loop = environment_loop.EnvironmentLoop(envs, agent)
+  for iteration in range(2):
+    loop.run(config.rollout_length, [7 + iteration, 9 + iteration])
+  envs.close()
+  assert agent.learner.iteration == 2
+  after = agent.learner.save()['params']
+  assert set(after) == {'actor', 'critic'}  # The blind is no learner variable.
+  assert not np.array_equal(before['actor']['mean']['w'],
+                            after['actor']['mean']['w'])  # It did learn.
+  stored, _ = checkpoint.load(blind_path)
+  stored_actor = {k[len('params/actor/'):]: v for k, v in stored.items()
+                  if k.startswith('params/actor/')}
+  used = checkpoint.flatten_tree(frozen.variables['params'])
+  assert sorted(used) == sorted(stored_actor)
+  for key, value in stored_actor.items():
+    assert used[key].dtype == value.dtype, key
+    assert used[key].tobytes() == value.tobytes(), key
+  assert checkpoint.file_sha256(blind_path) == frozen.sha256
+  # And the actor acting in those iterations held exactly these arrays.
+  held = agent.actor._params['blind']  # pylint: disable=protected-access
+  for a, b in zip(jax.tree.leaves(held), jax.tree.leaves(frozen.variables)):
+    assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
+
+
+def test_a_missing_or_changed_blind_controller_is_a_clear_error(
+    residual_run, tmp_path, capsys):
+  _, workdir, blind_copy = residual_run
+  original = open(blind_copy, 'rb').read()
+  moved = blind_copy + '.moved'
+  os.rename(blind_copy, moved)
+  try:
+    with pytest.raises(checkpoint.CheckpointError,
+                       match=f'blind controller is missing.*{blind_copy}'):
+      agents.load_controller(workdir)
+    # Told where it went, the composition loads (the checksum still fits).
+    agents.load_controller(workdir, blind=moved)
+  finally:
+    os.rename(moved, blind_copy)
+  flat, metadata = checkpoint.load(blind_copy)
+  checkpoint.save(blind_copy, flat, dict(metadata, note='retrained'))
+  try:
+    with pytest.raises(checkpoint.CheckpointError,
+                       match=f'blind controller {blind_copy} has changed'):
+      agents.load_controller(workdir)
+    # Resuming on a changed blind controller is refused too.
+    with pytest.raises(SystemExit):
+      train.main(['--task', 'visual_combined', '--samples', '200',
+                  '--workdir', workdir, '--resume', '--no-progress'])
+    assert 'has changed' in capsys.readouterr().err
+  finally:
+    with open(blind_copy, 'wb') as f:
+      f.write(original)
+  agents.load_controller(workdir)
+  # A --blind that is not there fails before any training.
+  assert train.main(['--task', 'visual_single_gaps', '--samples', '10',
+                     '--workdir', str(tmp_path / 'x'), '--blind',
+                     str(tmp_path / 'nothing'), '--no-progress']) == 2
+  assert 'no checkpoint file' in capsys.readouterr().err

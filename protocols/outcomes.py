@@ -23,6 +23,8 @@ the surface under the pelvis.
 import dataclasses
 import math
 
+from cassie_suite.tasks import termination
+
 OUTCOMES = ("success", "fall", "timeout")
 END_REASONS = {
     "crossed": "success",
@@ -39,7 +41,8 @@ class Criteria:
   """Thresholds of the outcome definitions (see the module docstring)."""
   success_distance: float = 1.0  # m beyond the far edge, over the landing
   max_tilt_deg: float = 30.0  # upright: pelvis z axis within this of vertical
-  fall_height: float = 0.6  # m, pelvis above the support beneath it
+  # m, pelvis above the support beneath it: the walking task's own threshold.
+  fall_height: float = termination.MIN_PELVIS_HEIGHT
 
   def as_dict(self):
     return dataclasses.asdict(self)

@@ -108,3 +108,16 @@ def test_min_reward_ends_the_episode_as_a_fall():
   env.reset()
   ts = env.step(np.zeros(10))
   assert ts.last() and ts.discount == 0.0 and env.task.end_reason == "low_reward"
+
+
+def test_start_heading_random_on_flat_and_facing_the_terrain_elsewhere():
+  headings = set()
+  for seed in range(3):
+    env = cassie_suite.load("blind", seed=seed)
+    env.reset()
+    headings.add(round(env.task.heading, 6))
+  assert len(headings) == 3
+  env = cassie_suite.load("blind", terrain="ridges", seed=0)
+  env.reset()
+  assert env.task.heading == 0.0
+  np.testing.assert_allclose(env.task.walker.pelvis_quaternion(env.physics), [1, 0, 0, 0], atol=1e-12)

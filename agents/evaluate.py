@@ -128,7 +128,8 @@ def format_table(result):
 
 
 def main(argv=None):
-  parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  parser = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
   parser.add_argument("controller", help="a controller directory (e.g. controllers/blind)")
   parser.add_argument("--episodes", type=int, default=100)
   parser.add_argument("--seconds", type=float, default=20.0)

@@ -14,17 +14,30 @@ import shutil
 import sys
 
 from agents import checkpoint
+from agents import loggers
+from agents import plotting
+from agents import training
 
 
 def ship(run_dir, out_dir):
   source = os.path.join(run_dir, "checkpoint.npz")
   metadata = checkpoint.read_metadata(source)  # raises on a bad file, naming it
   os.makedirs(out_dir, exist_ok=True)
-  for name in ("checkpoint.npz", "metrics.csv", "learning_curve.png"):
+  for name in ("checkpoint.npz", "metrics.csv"):
     path = os.path.join(run_dir, name)
     if os.path.exists(path):
       shutil.copyfile(path, os.path.join(out_dir, name) + ".tmp")
       os.replace(os.path.join(out_dir, name) + ".tmp", os.path.join(out_dir, name))
+  # A run stopped between checkpoints has metric rows past its checkpoint.
+  metrics = os.path.join(out_dir, "metrics.csv")
+  rows = [r for r in loggers.read_csv(metrics) if int(r["iteration"]) <= metadata["iterations"]]
+  os.remove(metrics)
+  writer = loggers.CSVLogger(metrics, training.METRIC_FIELDS)
+  for row in rows:
+    writer.write(row)
+  writer.close()
+  plotting.plot_learning_curve(metrics, os.path.join(out_dir, "learning_curve.png"),
+                               title=f"{metadata['task']} (seed {metadata['seed']})")
   keep = ("task", "task_overrides", "config", "seed", "samples", "iterations",
           "elapsed_seconds", "code_version", "date", "observation_layout", "blind")
   info = {k: metadata[k] for k in keep if k in metadata}

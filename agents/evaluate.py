@@ -7,7 +7,8 @@ straight ahead, for `--episodes` seeds of `--seconds` each, and (b) over
 bins of the standard command range and on a zero command. Prints a table
 and writes DIR/evaluation.json.
 
-Figures per episode (defined here once):
+Figures per episode (defined here once; summaries average them and give
+the fall rate and the mean episode duration in seconds):
   fell: the episode ended by a fall before the time limit.
   forward_speed: mean pelvis velocity along the commanded heading (m/s).
   lateral_speed: mean pelvis velocity across it (m/s).
@@ -84,6 +85,7 @@ def summarise(episodes):
   drifts = [e["lateral_drift"] for e in episodes if e["lateral_drift"] is not None]
   return {
       "episodes": len(episodes), "fall_rate": float(fell.mean()),
+      "mean_seconds": float(np.mean([e["steps"] for e in episodes])) * 0.02,
       "survival_rate": float(1 - fell.mean()),
       "forward_speed": mean("forward_speed"),
       "forward_speed_error": float(forward_error.mean()),
@@ -117,11 +119,12 @@ def evaluate(controller, episodes=100, seconds=20.0, bin_episodes=5, bin_seconds
 
 def format_table(result):
   rows = [("test 0.8 m/s", result["test_command"])] + list(result["command_bins"].items())
-  out = [f"{'condition':24s} {'n':>4s} {'falls':>6s} {'v_fwd':>7s} {'|err|':>6s} {'v_lat':>7s} "
+  out = [f"{'condition':24s} {'n':>4s} {'falls':>6s} {'secs':>6s} {'v_fwd':>7s} {'|err|':>6s} {'v_lat':>7s} "
          f"{'drift':>6s} {'td/cyc':>6s}"]
   for name, s in rows:
     drift = "" if s["max_lateral_drift"] is None else f"{s['max_lateral_drift']:.2f}"
-    out.append(f"{name:24s} {s['episodes']:4d} {s['fall_rate']:6.2f} {s['forward_speed']:7.3f} "
+    out.append(f"{name:24s} {s['episodes']:4d} {s['fall_rate']:6.2f} {s['mean_seconds']:6.1f} "
+               f"{s['forward_speed']:7.3f} "
                f"{s['forward_speed_error']:6.3f} {s['lateral_speed']:7.3f} {drift:>6s} "
                f"{s['touchdowns_per_cycle']:6.2f}")
   return "\n".join(out)

@@ -24,11 +24,11 @@ def test_zero_controller_always_falls():
 
 def test_summary_of_constructed_episodes():
   eps = [dict(command=[0.8, 0, 0], fell=False, forward_speed=0.7, lateral_speed=0.1,
-              lateral_drift=0.2, touchdowns_per_cycle=1.0),
+              lateral_drift=0.2, touchdowns_per_cycle=1.0, steps=1000),
          dict(command=[0.8, 0, 0], fell=True, forward_speed=0.9, lateral_speed=-0.1,
-              lateral_drift=0.4, touchdowns_per_cycle=0.5)]
+              lateral_drift=0.4, touchdowns_per_cycle=0.5, steps=500)]
   s = evaluate.summarise(eps)
-  assert s["fall_rate"] == 0.5
+  assert s["fall_rate"] == 0.5 and s["mean_seconds"] == 15.0
   np.testing.assert_allclose([s["forward_speed"], s["forward_speed_error"], s["lateral_speed"],
                               s["max_lateral_drift"], s["touchdowns_per_cycle"]],
                              [0.8, 0.1, 0.0, 0.4, 0.75])

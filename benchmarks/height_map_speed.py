@@ -15,6 +15,9 @@ from dm_control import mjcf
 from cassie_suite import arenas
 from cassie_suite.arenas import height_map
 
+# A sibling script (this folder is on sys.path when run as a script).
+import terrain_step_cost  # pylint: disable=g-bad-import-order
+
 
 def main():
   rng = np.random.RandomState(0)
@@ -34,22 +37,9 @@ def main():
     best = np.median(timeit.repeat(batch, number=20, repeat=7)) / (20 * len(poses))
     worst = max(worst, best)
     print(f"{name:10s} {best * 1e6:8.1f}")
-  step = _control_step_seconds()
+  step = terrain_step_cost.step_seconds("flat")  # one control step, same run
   print(f"worst: {worst * 1e6:.1f} us per observation = {100 * worst / step:.1f}% of a "
         f"{step * 1e3:.2f} ms control step (budget 5%)")
-
-
-def _control_step_seconds():
-  import cassie_suite  # pylint: disable=g-import-not-at-top
-  env = cassie_suite.load("blind", command=(0.0, 0.0, 0.0), seed=0)
-  env.reset()
-  action = np.zeros(env.action_spec().shape)
-  def steps():
-    for _ in range(25):
-      if env.step(action).last():
-        env.reset()
-  steps()
-  return min(timeit.repeat(steps, number=1, repeat=5)) / 25
 
 
 if __name__ == "__main__":

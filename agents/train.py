@@ -12,6 +12,11 @@ continues from checkpoint.npz; with the same seed the result is the same as
 an uninterrupted run. `--blind` trains a residual controller on a frozen
 blind controller (`agents.residual`); a resumed residual run finds its blind
 controller where the checkpoint recorded it unless --blind says otherwise.
+`--init-from` starts a new run (a curriculum stage, with its own --env and
+--set) from another run's parameters:
+
+  python -m agents.train --task blind --samples 4e6 --workdir runs/stage2 \
+      --init-from runs/blind --env 'command_ranges={"modes": {"walk": 1}}'
 
 This module stays light on purpose: environment worker processes are
 spawned, and spawning re-imports the main module, so JAX and the learner are
@@ -139,6 +144,10 @@ def make_parser() -> argparse.ArgumentParser:
   parser.add_argument('--blind', default=None, metavar='CHECKPOINT',
                       help='train a residual controller on this frozen blind '
                            'controller (checkpoint file or run directory)')
+  parser.add_argument('--init-from', default=None, metavar='CHECKPOINT',
+                      help='start a new run from this checkpoint\'s network '
+                           'parameters and observation statistics (a '
+                           'curriculum stage; file or run directory)')
   parser.add_argument('--checkpoint-minutes', type=float, default=5.0,
                       help='minutes between checkpoints (default 5)')
   parser.add_argument('--eval-episodes', type=_non_negative_int, default=3,
@@ -174,6 +183,9 @@ def main(argv=None) -> int:
     parser.error(str(error))
   try:
     if args.resume:
+      if args.init_from:
+        parser.error('--init-from starts a new run; it cannot be combined '
+                     'with --resume')
       if args.set:
         parser.error('--set cannot change a run being resumed; its config '
                      'comes from the checkpoint')
@@ -195,7 +207,7 @@ def main(argv=None) -> int:
         num_workers=args.num_workers,
         checkpoint_interval_seconds=60.0 * args.checkpoint_minutes,
         eval_episodes=args.eval_episodes, show_progress=not args.no_progress,
-        task_overrides=overrides, blind=blind)
+        task_overrides=overrides, blind=blind, init_from=args.init_from)
   except (FileExistsError, FileNotFoundError,
           checkpoint.CheckpointError) as error:
     print(f'error: {error}', file=sys.stderr)

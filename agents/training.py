@@ -55,6 +55,42 @@ def _truncate_metrics(path: str, iterations: int) -> None:
   writer.close()
 
 
+def warm_start(learner, path: str, observation_size: int, action_size: int,
+               blind_sha256: Optional[str] = None) -> dict:
+  """Starts `learner` from another run's network parameters and observation
+  statistics (a curriculum stage); its optimiser state and iteration count
+  start afresh. Returns the record kept in this run's checkpoints.
+  """
+  path = controller_lib.resolve_checkpoint_path(path)
+  flat, metadata = checkpoint.load(path, expect={
+      'observation_size': observation_size, 'action_size': action_size})
+  recorded = (metadata.get('blind') or {}).get('sha256')
+  if recorded != blind_sha256:
+    raise checkpoint.CheckpointError(
+        f'{path}: trained on blind controller sha256 {recorded}, this run '
+        f'uses {blind_sha256}')
+  template = learner.save()
+  wanted = {'params': template['params'], 'normalizer': template['normalizer']}
+  prefixes = tuple(name + '/' for name in wanted)
+  try:
+    copied = checkpoint.unflatten_like(
+        wanted, {k: v for k, v in flat.items() if k.startswith(prefixes)},
+        source=path)
+  except checkpoint.CheckpointError as error:
+    raise checkpoint.CheckpointError(
+        f'--init-from: its network does not fit this run\'s ({error})') from None
+  learner.restore(dict(template, **copied))
+  before = metadata.get('init_from') or {}
+  return {'path': path, 'sha256': checkpoint.file_sha256(path),
+          'task': metadata.get('task'),
+          'task_overrides': metadata.get('task_overrides'),
+          'config': metadata.get('config'), 'seed': metadata.get('seed'),
+          'samples': int(metadata.get('samples', 0)),
+          # Everything behind these parameters, earlier stages included.
+          'total_samples': int(metadata.get('samples', 0))
+                           + int(before.get('total_samples', 0))}
+
+
 def evaluate(controller, factory, episodes: int, seed: int) -> dict:
   """Mean return and length of deterministic episodes in a plain dm_env loop."""
   returns, lengths = [], []
@@ -84,7 +120,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
           eval_episodes: int = 3, show_progress: bool = True,
           log: Callable[[str], None] = print,
           task_overrides: Optional[dict] = None,
-          blind: Optional[str] = None) -> dict:
+          blind: Optional[str] = None,
+          init_from: Optional[str] = None) -> dict:
   """Runs (or resumes) training; returns the final evaluation summary.
 
   Args:
@@ -108,6 +145,11 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
       residual controller on it, frozen (`agents.residual`). Checkpoints
       record its path and checksum; on resume it must be the same file
       content as recorded.
+    init_from: a checkpoint (file or run directory) whose network
+      parameters and observation statistics start this new run
+      (`warm_start`): a curriculum stage with its own task overrides and
+      config. Its record, with the samples behind it, is kept in this run's
+      checkpoints. Not with `resume`.
   """
   task_overrides = dict(task_overrides or {})
   config.validate()
@@ -135,6 +177,15 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   agent = agent_lib.make_agent(config, observation_size, action_size, seed,
                                mirror_maps, frozen)
   elapsed_before = 0.0
+  if init_from is not None and resume:
+    raise ValueError('init_from starts a new run; a resumed run already has '
+                     'its parameters')
+  stage = None
+  if init_from is not None:
+    stage = warm_start(agent.learner, init_from, observation_size, action_size,
+                       frozen.sha256 if frozen else None)
+    log(f'started from {stage["path"]} ({stage["total_samples"]} samples '
+        'behind it)')
   if resume:
     state, metadata = checkpoint.load(
         checkpoint_path, template=agent.learner.save(),
@@ -150,10 +201,11 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
           f'resumed with {frozen.path if frozen else "none"} (sha256 '
           f'{frozen.sha256 if frozen else None})')
     agent.learner.restore(state)
-    agent.actor.update()
+    stage = metadata.get('init_from')
     elapsed_before = float(metadata.get('elapsed_seconds', 0.0))
     _truncate_metrics(metrics_path, agent.learner.iteration)
     log(f'resumed {checkpoint_path} at iteration {agent.learner.iteration}')
+  agent.actor.update()
 
   per_iteration = config.samples_per_iteration
   total_iterations = max(1, math.ceil(total_samples / per_iteration))
@@ -174,7 +226,10 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
         'observation_layout': [[k, v] for k, v in layout.items()],
         'observation_size': observation_size, 'action_size': action_size,
         'mirror_loss': agent.learner.uses_mirror,
-        **({'blind': frozen.record()} if frozen else {})})
+        **({'blind': frozen.record()} if frozen else {}),
+        **({'init_from': stage,
+            'total_samples': agent.learner.iteration * per_iteration
+                             + stage['total_samples']} if stage else {})})
     plotting.plot_learning_curve(
         metrics_path, os.path.join(workdir, CURVE_NAME),
         title=f'{task} (seed {seed})')

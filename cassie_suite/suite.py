@@ -12,13 +12,14 @@ from cassie_suite import arenas
 from cassie_suite import environment
 from cassie_suite import regimen_environment
 from cassie_suite import regimens
+from cassie_suite.tasks import commands
 from cassie_suite.tasks import walking
 from cassie_suite.walkers import cassie
 
 ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty",
-              "min_reward", "start")
+              "min_reward", "start", "command_ranges")
 # Episodes on a test apparatus: long enough to walk the 3-3.5 m approach,
 # cross a 1.5 m obstacle and the 1 m beyond it at 0.8 m/s (about 7.5 s).
 APPARATUS_EPISODE_SECONDS = 10.0
@@ -43,13 +44,15 @@ def _check_overrides(name, overrides):
     arenas.arena_class(overrides["terrain"])
   if overrides.get("start") is not None and not callable(overrides["start"]):
     raise ValueError("start must be a callable(random_state, arena) -> (x, y, yaw)")
+  if "command_ranges" in overrides:
+    commands.CommandRanges.from_dict(overrides["command_ranges"])
   min_reward = overrides.get("min_reward")
   if min_reward is not None and not (isinstance(min_reward, (int, float)) and 0 <= min_reward < 1):
     raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")
 
 
 def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, visual=False,
-                 min_reward=None, start=None):
+                 min_reward=None, start=None, command_ranges=None):
   if time_limit is None:
     time_limit = (APPARATUS_EPISODE_SECONDS if terrain in arenas.APPARATUS
                   else walking.TRAINING_EPISODE_STEPS * walking.CONTROL_TIMESTEP)
@@ -57,7 +60,7 @@ def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, v
       walker=cassie.Cassie(), arena=arenas.make(terrain), command=command,
       time_limit_steps=int(round(time_limit / walking.CONTROL_TIMESTEP)),
       difficulty=difficulty, visual_actions=visual, height_map=visual, min_reward=min_reward,
-      start=start)
+      start=start, command_ranges=commands.CommandRanges.from_dict(command_ranges or {}))
   return environment.Environment(task, random_state=seed)
 
 
@@ -69,7 +72,9 @@ def load(name, **overrides):
   random_state; terrain (one of `arenas.TERRAINS`) and difficulty (a number
   in [0, 1] or a (low, high) range drawn per episode); min_reward (a step
   reward below it ends the episode as a fall, for training; default off);
-  start, a callable(random_state, arena) -> (x, y, yaw) of the start pose. `blind` and any task
+  start, a callable(random_state, arena) -> (x, y, yaw) of the start pose;
+  command_ranges, a dict for `CommandRanges.from_dict` (drawn commands'
+  ranges and mode probabilities: a command curriculum). `blind` and any task
   given a terrain return a composer.Environment; a visual regimen without a
   terrain returns a `RegimenEnvironment` drawing each episode's terrain.
   """
@@ -78,7 +83,7 @@ def load(name, **overrides):
   visual = name != "blind"
   kwargs = dict(command=overrides.get("command"), time_limit=overrides.get("time_limit"),
                 visual=visual, min_reward=overrides.get("min_reward"),
-                start=overrides.get("start"))
+                start=overrides.get("start"), command_ranges=overrides.get("command_ranges"))
   if not visual or "terrain" in overrides:
     default_difficulty = 0.0 if not visual else regimens.DIFFICULTY_RANGE
     terrain = overrides.get("terrain", "flat")
@@ -95,5 +100,5 @@ def load(name, **overrides):
     command = kwargs["command"] if kwargs["command"] is not None else regimen.command_for(terrain)
     return _walking_env(terrain, terrain_seed, command=command, time_limit=kwargs["time_limit"],
                         difficulty=difficulty, visual=True, min_reward=kwargs["min_reward"],
-                        start=kwargs["start"])
+                        start=kwargs["start"], command_ranges=kwargs["command_ranges"])
   return regimen_environment.RegimenEnvironment(regimen, make, seed=seed)

@@ -31,3 +31,17 @@ def test_start_override_places_the_robot():
   assert abs(pos[0] - 0.3) < 1e-9 and abs(pos[1] - 0.1) < 1e-9
   with pytest.raises(ValueError, match="start must be a callable"):
     cassie_suite.load("blind", start=(0, 0, 0))
+
+
+def test_command_ranges_override_sets_the_curriculum():
+  ranges = {"forward": [0.5, 1.0], "modes": {"walk": 1.0}}
+  env = cassie_suite.load("blind", seed=0, command_ranges=ranges)
+  try:
+    for _ in range(5):
+      env.reset()
+      vx, vy, turn = env.task.command
+      assert 0.5 <= vx <= 1.0 and turn == 0.0
+  finally:
+    env.close()
+  with pytest.raises(ValueError, match="summing to 1"):
+    cassie_suite.load("blind", command_ranges={"modes": {"walk": 0.5}})

@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import agents
@@ -102,3 +103,42 @@ def test_task_overrides_are_read_as_json():
   import pytest as _pytest
   with _pytest.raises(ValueError, match="key=value"):
     train_cli.task_overrides_from(["min_reward"])
+
+
+def test_init_from_starts_a_curriculum_stage(tmp_path, capsys):
+  first = str(tmp_path / 'first')
+  base = ['--task', 'blind', '--num-workers', '0', '--eval-episodes', '0',
+          '--no-progress'] + TINY
+  assert train.main(base + ['--samples', '128', '--workdir', first]) == 0
+  source = os.path.join(first, 'checkpoint.npz')
+  source_state, _ = checkpoint.load(source)
+  second = str(tmp_path / 'second')
+  stage = ['--samples', '128', '--workdir', second, '--init-from', first,
+           '--env', 'command_ranges={"forward": [0.5, 1.0], "modes": {"walk": 1}}']
+  # Learning turned off: the stage must start exactly where the source ended.
+  assert train.main(base + stage + ['--set', 'learning_rate=0',
+                                    '--set', 'critic_learning_rate=0']) == 0
+  state, metadata = checkpoint.load(os.path.join(second, 'checkpoint.npz'))
+  params = [k for k in state if k.startswith('params/')]
+  assert params
+  for key in params:
+    np.testing.assert_array_equal(state[key], source_state[key])
+  assert metadata['iterations'] == 1 and metadata['samples'] == 128
+  assert metadata['init_from']['sha256'] == checkpoint.file_sha256(source)
+  assert metadata['init_from']['samples'] == 128
+  assert metadata['total_samples'] == 256
+  assert metadata['task_overrides']['command_ranges']['modes'] == {'walk': 1}
+  # A third stage counts both earlier ones.
+  third = str(tmp_path / 'third')
+  assert train.main(base + ['--samples', '128', '--workdir', third,
+                            '--init-from', second]) == 0
+  assert checkpoint.read_metadata(
+      os.path.join(third, 'checkpoint.npz'))['total_samples'] == 384
+  # It cannot be combined with --resume, and a network that does not fit is refused.
+  fails_with(capsys, base + ['--samples', '256', '--workdir', second, '--resume',
+                             '--init-from', first], 'cannot be combined')
+  wide = str(tmp_path / 'wide')
+  assert train.main(base + ['--samples', '128', '--workdir', wide,
+                            '--init-from', first,
+                            '--set', 'hidden_sizes=32']) == 2
+  assert 'does not fit' in capsys.readouterr().err

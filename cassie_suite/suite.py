@@ -19,7 +19,7 @@ from cassie_suite.walkers import cassie
 ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty",
-              "min_reward", "start", "command_ranges")
+              "min_reward", "start", "command_ranges", "max_swing_force")
 # Episodes on a test apparatus: long enough to walk the 3-3.5 m approach,
 # cross a 1.5 m obstacle and the 1 m beyond it at 0.8 m/s (about 7.5 s).
 APPARATUS_EPISODE_SECONDS = 10.0
@@ -46,13 +46,17 @@ def _check_overrides(name, overrides):
     raise ValueError("start must be a callable(random_state, arena) -> (x, y, yaw)")
   if "command_ranges" in overrides:
     commands.CommandRanges.from_dict(overrides["command_ranges"])
+  force = overrides.get("max_swing_force")
+  if force is not None and (isinstance(force, bool) or not isinstance(force, (int, float))
+                            or not np.isfinite(force) or force <= 0):
+    raise ValueError(f"max_swing_force must be a positive number of newtons or None, got {force!r}")
   min_reward = overrides.get("min_reward")
   if min_reward is not None and not (isinstance(min_reward, (int, float)) and 0 <= min_reward < 1):
     raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")
 
 
 def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, visual=False,
-                 min_reward=None, start=None, command_ranges=None):
+                 min_reward=None, start=None, command_ranges=None, max_swing_force=None):
   if time_limit is None:
     time_limit = (APPARATUS_EPISODE_SECONDS if terrain in arenas.APPARATUS
                   else walking.TRAINING_EPISODE_STEPS * walking.CONTROL_TIMESTEP)
@@ -60,7 +64,8 @@ def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, v
       walker=cassie.Cassie(), arena=arenas.make(terrain), command=command,
       time_limit_steps=int(round(time_limit / walking.CONTROL_TIMESTEP)),
       difficulty=difficulty, visual_actions=visual, height_map=visual, min_reward=min_reward,
-      start=start, command_ranges=commands.CommandRanges.from_dict(command_ranges or {}))
+      start=start, command_ranges=commands.CommandRanges.from_dict(command_ranges or {}),
+      max_swing_force=max_swing_force)
   return environment.Environment(task, random_state=seed)
 
 
@@ -74,7 +79,9 @@ def load(name, **overrides):
   reward below it ends the episode as a fall, for training; default off);
   start, a callable(random_state, arena) -> (x, y, yaw) of the start pose;
   command_ranges, a dict for `CommandRanges.from_dict` (drawn commands'
-  ranges and mode probabilities: a command curriculum). `blind` and any task
+  ranges and mode probabilities: a command curriculum); max_swing_force (N:
+  a foot loaded beyond it in full swing ends the episode, for training;
+  default off). `blind` and any task
   given a terrain return a composer.Environment; a visual regimen without a
   terrain returns a `RegimenEnvironment` drawing each episode's terrain.
   """
@@ -83,7 +90,8 @@ def load(name, **overrides):
   visual = name != "blind"
   kwargs = dict(command=overrides.get("command"), time_limit=overrides.get("time_limit"),
                 visual=visual, min_reward=overrides.get("min_reward"),
-                start=overrides.get("start"), command_ranges=overrides.get("command_ranges"))
+                start=overrides.get("start"), command_ranges=overrides.get("command_ranges"),
+                max_swing_force=overrides.get("max_swing_force"))
   if not visual or "terrain" in overrides:
     default_difficulty = 0.0 if not visual else regimens.DIFFICULTY_RANGE
     terrain = overrides.get("terrain", "flat")
@@ -100,5 +108,6 @@ def load(name, **overrides):
     command = kwargs["command"] if kwargs["command"] is not None else regimen.command_for(terrain)
     return _walking_env(terrain, terrain_seed, command=command, time_limit=kwargs["time_limit"],
                         difficulty=difficulty, visual=True, min_reward=kwargs["min_reward"],
-                        start=kwargs["start"], command_ranges=kwargs["command_ranges"])
+                        start=kwargs["start"], command_ranges=kwargs["command_ranges"],
+                        max_swing_force=kwargs["max_swing_force"])
   return regimen_environment.RegimenEnvironment(regimen, make, seed=seed)

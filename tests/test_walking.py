@@ -121,3 +121,28 @@ def test_start_heading_random_on_flat_and_facing_the_terrain_elsewhere():
   env.reset()
   assert env.task.heading == 0.0
   np.testing.assert_allclose(env.task.walker.pelvis_quaternion(env.physics), [1, 0, 0, 0], atol=1e-12)
+
+
+def test_max_swing_force_ends_a_standing_episode_at_the_first_full_swing():
+  env = cassie_suite.load("blind", seed=0, max_swing_force=100.0)
+  env.reset()
+  clock = env.task.clock
+  for step in range(1, 60):
+    ts = env.step(np.zeros(10))
+    weights = np.asarray(clock.swing_weights(0.2))
+    if ts.last():
+      break
+  # Both feet carry about half the weight (> 100 N) while the robot stands.
+  assert env.task.end_reason == "swing_load" and ts.discount == 0.0
+  assert np.max(weights) >= 1.0
+  assert step < 36  # within one 0.7 s cycle: each foot swings once
+  # Without the option (or with a limit above body weight) it never fires.
+  for kwargs in ({}, {"max_swing_force": 1e4}):
+    env = cassie_suite.load("blind", seed=0, **kwargs)
+    env.reset()
+    for _ in range(step + 1):
+      if env.step(np.zeros(10)).last():
+        break
+    assert env.task.end_reason != "swing_load"
+  with pytest.raises(ValueError, match="max_swing_force"):
+    cassie_suite.load("blind", max_swing_force=-5)

@@ -51,7 +51,7 @@ class Walking(composer.Task):
   def __init__(self, walker, arena, command=None, time_limit_steps=TRAINING_EPISODE_STEPS,
                difficulty=0.0, visual_actions=False, start=None,
                command_ranges=commands_lib.CommandRanges(), min_reward=None,
-               height_map=False):
+               height_map=False, max_swing_force=None):
     """Args:
       walker: a `Cassie`.
       arena: a `TerrainArena`.
@@ -70,6 +70,10 @@ class Walking(composer.Task):
       height_map: if True the observation ends with the 20 x 30 ground-truth
         height map ahead of the robot (`arenas/height_map.py`), relative to
         the pelvis height.
+      max_swing_force: if set (N), a foot carrying more than this while its
+        clock says it is fully in swing ends the episode as a fall
+        ("swing_load"): a training curriculum that rules out standing still
+        on a running clock. None (the default) follows the study.
     """
     self._walker = walker
     self._arena = arena
@@ -83,6 +87,9 @@ class Walking(composer.Task):
     self._visual_actions = bool(visual_actions)
     self._start = start
     self._min_reward = min_reward
+    if max_swing_force is not None and not (np.isfinite(max_swing_force) and max_swing_force > 0):
+      raise ValueError(f"max_swing_force must be a positive force in N or None, got {max_swing_force!r}")
+    self._max_swing_force = max_swing_force
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=PHYSICS_TIMESTEP)
 
     walker.observables.robot_state.enabled = True
@@ -248,7 +255,7 @@ class Walking(composer.Task):
     self.reward_terms = rewards.reward_terms(state)
     self._reward = sum(self.reward_terms.values())
     self._previous_action = self._action
-    self._fallen, self.end_reason = self._check_fall(physics)
+    self._fallen, self.end_reason = self._check_fall(physics, state)
     if not self._fallen and self._step_count >= self._time_limit_steps:
       self.end_reason = "time_limit"
     # The next step's command and heading reference.
@@ -276,7 +283,7 @@ class Walking(composer.Task):
         action=self._action, previous_action=self._previous_action,
         torque=w.motor_torques(physics))
 
-  def _check_fall(self, physics):
+  def _check_fall(self, physics, state):
     pelvis = self._walker.pelvis_position(physics)
     height = pelvis[2] - float(self._arena.height_at(pelvis[:2]))
     if termination.pelvis_too_low(height):
@@ -285,6 +292,9 @@ class Walking(composer.Task):
       return True, "body_contact"
     if self._min_reward is not None and self._reward < self._min_reward:
       return True, "low_reward"
+    if self._max_swing_force is not None and np.any(
+        (np.asarray(state.swing_force) >= 1.0) & (state.foot_force > self._max_swing_force)):
+      return True, "swing_load"
     return False, None
 
   def non_foot_contact(self, physics):

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import cassie_suite
+from cassie_suite.tasks import walking
 
 
 def test_observation_layout():
@@ -127,7 +128,7 @@ def test_max_swing_force_ends_a_standing_episode_at_the_first_full_swing():
   env = cassie_suite.load("blind", seed=0, max_swing_force=100.0)
   env.reset()
   clock = env.task.clock
-  for step in range(1, 60):
+  for step in range(1, 100):
     ts = env.step(np.zeros(10))
     weights = np.asarray(clock.swing_weights(0.2))
     if ts.last():
@@ -135,7 +136,8 @@ def test_max_swing_force_ends_a_standing_episode_at_the_first_full_swing():
   # Both feet carry about half the weight (> 100 N) while the robot stands.
   assert env.task.end_reason == "swing_load" and ts.discount == 0.0
   assert np.max(weights) >= 1.0
-  assert step < 36  # within one 0.7 s cycle: each foot swings once
+  # After the 0.5 s grace, within one 0.7 s cycle: each foot swings once.
+  assert walking.SWING_LOAD_GRACE_STEPS < step <= walking.SWING_LOAD_GRACE_STEPS + 35
   # Without the option (or with a limit above body weight) it never fires.
   for kwargs in ({}, {"max_swing_force": 1e4}):
     env = cassie_suite.load("blind", seed=0, **kwargs)

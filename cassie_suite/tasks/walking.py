@@ -30,6 +30,10 @@ CLOCK_SPEED_RANGE = (0.5, 1.5)
 PHASE_OFFSET_RANGE = (-0.25, 0.25)
 # Swing-clock transition fractions of the linear clock reward.
 FORCE_TRANSITION, HEIGHT_TRANSITION = 0.2, 0.7
+# `max_swing_force` is checked only after this many control steps (0.5 s):
+# an episode starts at a random clock phase with both feet loaded, and the
+# robot needs a moment to shift its weight in step with the clock.
+SWING_LOAD_GRACE_STEPS = 25
 
 
 def _difficulty_sampler(difficulty):
@@ -72,7 +76,8 @@ class Walking(composer.Task):
         the pelvis height.
       max_swing_force: if set (N), a foot carrying more than this while its
         clock says it is fully in swing ends the episode as a fall
-        ("swing_load"): a training curriculum that rules out standing still
+        ("swing_load"; checked after the first `SWING_LOAD_GRACE_STEPS`
+        steps): a training curriculum that rules out standing still
         on a running clock. None (the default) follows the study.
     """
     self._walker = walker
@@ -292,8 +297,9 @@ class Walking(composer.Task):
       return True, "body_contact"
     if self._min_reward is not None and self._reward < self._min_reward:
       return True, "low_reward"
-    if self._max_swing_force is not None and np.any(
-        (np.asarray(state.swing_force) >= 1.0) & (state.foot_force > self._max_swing_force)):
+    if (self._max_swing_force is not None and self._step_count > SWING_LOAD_GRACE_STEPS
+        and np.any(
+            (np.asarray(state.swing_force) >= 1.0) & (state.foot_force > self._max_swing_force))):
       return True, "swing_load"
     return False, None
 

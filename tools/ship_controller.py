@@ -2,11 +2,18 @@
 
   python tools/ship_controller.py runs/blind controllers/blind
 
-Writes checkpoint.npz (the run's latest), metrics.csv and learning_curve.png
-(the run's curve), and metadata.json: task, task overrides, config, seed,
+Writes checkpoint.npz (the run's latest), metrics.csv (the run's own rows up
+to that checkpoint) and metadata.json: task, task overrides, config, seed,
 samples, iterations, wall time, code version and date, read from the
-checkpoint itself (which is verified on the way). Then run
-`python -m agents.evaluate controllers/NAME` for evaluation.json.
+checkpoint itself (which is verified on the way).
+
+A run started with `--init-from` is the last stage of a curriculum: its
+earlier stages are followed back through the checkpoints' records, and
+metadata.json lists every stage (run, samples used, task overrides, config
+changes); lineage_metrics.csv holds all stages' rows with `total_samples`
+counted from the first, and learning_curve.png draws them with the stage
+boundaries. Then run `python -m agents.evaluate controllers/NAME` for
+evaluation.json.
 """
 import json
 import os
@@ -18,31 +25,90 @@ from agents import loggers
 from agents import plotting
 from agents import training
 
+STAGE_FIELDS = ("stage", "run", "total_samples")
+
+
+def _rows_up_to(metrics_path, samples):
+  if not os.path.exists(metrics_path):
+    return []
+  return [r for r in loggers.read_csv(metrics_path) if int(float(r["samples"])) <= samples]
+
+
+def lineage(checkpoint_path):
+  """The curriculum's stages, first to last: dicts of run, samples used, metadata.
+
+  A stage's samples are those it had when the next stage started from it
+  (the next stage's record), or, for the last stage, its checkpoint's.
+  """
+  metadata = checkpoint.read_metadata(checkpoint_path)
+  stages = [{"run": os.path.dirname(checkpoint_path), "samples": int(metadata["samples"]),
+             "metadata": metadata}]
+  record = metadata.get("init_from")
+  while record:
+    path = record["path"]
+    try:
+      parent = checkpoint.read_metadata(path)
+    except checkpoint.CheckpointError:
+      parent = {}  # gone: keep what the record says
+    stages.append({"run": os.path.dirname(path), "samples": int(record["samples"]),
+                   "metadata": {**record, **{k: parent[k] for k in ("init_from",) if k in parent}}})
+    record = parent.get("init_from")
+  return stages[::-1]
+
+
+def _stage_summary(index, stage, first_config):
+  m = stage["metadata"]
+  config = m.get("config") or {}
+  return {"stage": index, "run": stage["run"], "samples": stage["samples"],
+          "task_overrides": m.get("task_overrides"), "seed": m.get("seed"),
+          "config_changes": {k: v for k, v in config.items() if first_config.get(k) != v}}
+
 
 def ship(run_dir, out_dir):
   source = os.path.join(run_dir, "checkpoint.npz")
   metadata = checkpoint.read_metadata(source)  # raises on a bad file, naming it
   os.makedirs(out_dir, exist_ok=True)
-  for name in ("checkpoint.npz", "metrics.csv"):
-    path = os.path.join(run_dir, name)
-    if os.path.exists(path):
-      shutil.copyfile(path, os.path.join(out_dir, name) + ".tmp")
-      os.replace(os.path.join(out_dir, name) + ".tmp", os.path.join(out_dir, name))
+  target = os.path.join(out_dir, "checkpoint.npz")
+  shutil.copyfile(source, target + ".tmp")
+  os.replace(target + ".tmp", target)
   # A run stopped between checkpoints has metric rows past its checkpoint.
   metrics = os.path.join(out_dir, "metrics.csv")
-  rows = [r for r in loggers.read_csv(metrics) if int(r["iteration"]) <= metadata["iterations"]]
-  os.remove(metrics)
+  rows = _rows_up_to(os.path.join(run_dir, "metrics.csv"), metadata["samples"])
+  if os.path.exists(metrics):
+    os.remove(metrics)
   writer = loggers.CSVLogger(metrics, training.METRIC_FIELDS)
   for row in rows:
     writer.write(row)
   writer.close()
-  plotting.plot_learning_curve(metrics, os.path.join(out_dir, "learning_curve.png"),
-                               title=f"{metadata['task']} (seed {metadata['seed']})")
+
+  stages = lineage(source)
+  combined, offset, boundaries = [], 0, []
+  for index, stage in enumerate(stages):
+    boundaries.append((offset, os.path.basename(stage["run"].rstrip("/")) or stage["run"]))
+    for row in _rows_up_to(os.path.join(stage["run"], "metrics.csv"), stage["samples"]):
+      combined.append(dict(row, stage=index, run=stage["run"],
+                           total_samples=offset + int(float(row["samples"]))))
+    offset += stage["samples"]
+  lineage_csv = os.path.join(out_dir, "lineage_metrics.csv")
+  if os.path.exists(lineage_csv):
+    os.remove(lineage_csv)
+  writer = loggers.CSVLogger(lineage_csv, STAGE_FIELDS + training.METRIC_FIELDS)
+  for row in combined:
+    writer.write(row)
+  writer.close()
+  plotting.plot_learning_curve(
+      lineage_csv, os.path.join(out_dir, "learning_curve.png"),
+      title=f"{metadata['task']}: {len(stages)} stage(s)", x="total_samples",
+      boundaries=boundaries if len(stages) > 1 else ())
+
   keep = ("task", "task_overrides", "config", "seed", "samples", "iterations",
           "elapsed_seconds", "code_version", "date", "observation_layout", "blind")
   info = {k: metadata[k] for k in keep if k in metadata}
+  info["total_samples"] = offset
+  first_config = stages[0]["metadata"].get("config") or {}
+  info["stages"] = [_stage_summary(i, s, first_config) for i, s in enumerate(stages)]
   info["wall_time_hours"] = round(metadata.get("elapsed_seconds", 0.0) / 3600, 3)
-  info["sha256"] = checkpoint.file_sha256(os.path.join(out_dir, "checkpoint.npz"))
+  info["sha256"] = checkpoint.file_sha256(target)
   with open(os.path.join(out_dir, "metadata.json"), "w") as f:
     json.dump(info, f, indent=1)
   return info
@@ -52,5 +118,6 @@ if __name__ == "__main__":
   if len(sys.argv) != 3:
     sys.exit(__doc__)
   info = ship(*sys.argv[1:])
-  print(f"shipped {info['task']}: {info['samples']} samples, {info['iterations']} iterations, "
+  print(f"shipped {info['task']}: {info['total_samples']} samples in {len(info['stages'])} "
+        f"stage(s); last stage {info['samples']} samples, {info['iterations']} iterations, "
         f"{info['wall_time_hours']} h")

@@ -12,6 +12,7 @@ from cassie_suite import arenas
 from cassie_suite import environment
 from cassie_suite import regimen_environment
 from cassie_suite import regimens
+from cassie_suite.tasks import assistance as assistance_lib
 from cassie_suite.tasks import commands
 from cassie_suite.tasks import walking
 from cassie_suite.walkers import cassie
@@ -19,7 +20,8 @@ from cassie_suite.walkers import cassie
 ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty",
-              "min_reward", "start", "command_ranges", "max_swing_force")
+              "min_reward", "start", "command_ranges", "max_swing_force",
+              "assistance")
 # Episodes on a test apparatus: long enough to walk the 3-3.5 m approach,
 # cross a 1.5 m obstacle and the 1 m beyond it at 0.8 m/s (about 7.5 s).
 APPARATUS_EPISODE_SECONDS = 10.0
@@ -46,6 +48,8 @@ def _check_overrides(name, overrides):
     raise ValueError("start must be a callable(random_state, arena) -> (x, y, yaw)")
   if "command_ranges" in overrides:
     commands.CommandRanges.from_dict(overrides["command_ranges"])
+  if "assistance" in overrides:
+    assistance_lib.Assistance.from_spec(overrides["assistance"])
   force = overrides.get("max_swing_force")
   if force is not None and (isinstance(force, bool) or not isinstance(force, (int, float))
                             or not np.isfinite(force) or force <= 0):
@@ -56,7 +60,8 @@ def _check_overrides(name, overrides):
 
 
 def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, visual=False,
-                 min_reward=None, start=None, command_ranges=None, max_swing_force=None):
+                 min_reward=None, start=None, command_ranges=None, max_swing_force=None,
+                 assistance=None):
   if time_limit is None:
     time_limit = (APPARATUS_EPISODE_SECONDS if terrain in arenas.APPARATUS
                   else walking.TRAINING_EPISODE_STEPS * walking.CONTROL_TIMESTEP)
@@ -65,7 +70,7 @@ def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, v
       time_limit_steps=int(round(time_limit / walking.CONTROL_TIMESTEP)),
       difficulty=difficulty, visual_actions=visual, height_map=visual, min_reward=min_reward,
       start=start, command_ranges=commands.CommandRanges.from_dict(command_ranges or {}),
-      max_swing_force=max_swing_force)
+      max_swing_force=max_swing_force, assistance=assistance)
   return environment.Environment(task, random_state=seed)
 
 
@@ -81,7 +86,8 @@ def load(name, **overrides):
   command_ranges, a dict for `CommandRanges.from_dict` (drawn commands'
   ranges and mode probabilities: a command curriculum); max_swing_force (N:
   a foot loaded beyond it in full swing ends the episode, for training;
-  default off). `blind` and any task
+  default off); assistance (a fading virtual torque holding the pelvis
+  upright, `tasks/assistance.py`, for training; default off). `blind` and any task
   given a terrain return a composer.Environment; a visual regimen without a
   terrain returns a `RegimenEnvironment` drawing each episode's terrain.
   """
@@ -91,7 +97,8 @@ def load(name, **overrides):
   kwargs = dict(command=overrides.get("command"), time_limit=overrides.get("time_limit"),
                 visual=visual, min_reward=overrides.get("min_reward"),
                 start=overrides.get("start"), command_ranges=overrides.get("command_ranges"),
-                max_swing_force=overrides.get("max_swing_force"))
+                max_swing_force=overrides.get("max_swing_force"),
+                assistance=overrides.get("assistance"))
   if not visual or "terrain" in overrides:
     default_difficulty = 0.0 if not visual else regimens.DIFFICULTY_RANGE
     terrain = overrides.get("terrain", "flat")
@@ -109,5 +116,5 @@ def load(name, **overrides):
     return _walking_env(terrain, terrain_seed, command=command, time_limit=kwargs["time_limit"],
                         difficulty=difficulty, visual=True, min_reward=kwargs["min_reward"],
                         start=kwargs["start"], command_ranges=kwargs["command_ranges"],
-                        max_swing_force=kwargs["max_swing_force"])
+                        max_swing_force=kwargs["max_swing_force"], assistance=kwargs["assistance"])
   return regimen_environment.RegimenEnvironment(regimen, make, seed=seed)

@@ -13,6 +13,7 @@ from dm_env import specs
 
 from cassie_suite.arenas import base as arena_base
 from cassie_suite.arenas import height_map as height_map_lib
+from cassie_suite.tasks import assistance as assistance_lib
 from cassie_suite.tasks import clock as clock_lib
 from cassie_suite.tasks import commands as commands_lib
 from cassie_suite.tasks import rewards
@@ -55,7 +56,7 @@ class Walking(composer.Task):
   def __init__(self, walker, arena, command=None, time_limit_steps=TRAINING_EPISODE_STEPS,
                difficulty=0.0, visual_actions=False, start=None,
                command_ranges=commands_lib.CommandRanges(), min_reward=None,
-               height_map=False, max_swing_force=None):
+               height_map=False, max_swing_force=None, assistance=None):
     """Args:
       walker: a `Cassie`.
       arena: a `TerrainArena`.
@@ -79,6 +80,9 @@ class Walking(composer.Task):
         ("swing_load"; checked after the first `SWING_LOAD_GRACE_STEPS`
         steps): a training curriculum that rules out standing still
         on a running clock. None (the default) follows the study.
+      assistance: None (the default, the study), or a fading virtual torque
+        that holds the pelvis upright in training (`tasks/assistance.py`): a
+        strength, or {"strength": s, "fade_steps": n}.
     """
     self._walker = walker
     self._arena = arena
@@ -95,6 +99,7 @@ class Walking(composer.Task):
     if max_swing_force is not None and not (np.isfinite(max_swing_force) and max_swing_force > 0):
       raise ValueError(f"max_swing_force must be a positive force in N or None, got {max_swing_force!r}")
     self._max_swing_force = max_swing_force
+    self._assistance = assistance_lib.Assistance.from_spec(assistance)
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=PHYSICS_TIMESTEP)
 
     walker.observables.robot_state.enabled = True
@@ -140,6 +145,10 @@ class Walking(composer.Task):
   @property
   def difficulty(self):
     return self._arena.difficulty
+
+  @property
+  def assistance(self):
+    return self._assistance
 
   @property
   def clock(self):
@@ -246,6 +255,9 @@ class Walking(composer.Task):
       raise ValueError(f"action must be finite, got {action}")
     self._action = action[:10].copy()
     physics.data.ctrl[self._walker.indices["actuators"]] = action[:10] + cassie_lib.STANDING_OFFSET
+    if self._assistance is not None:
+      physics.data.xfrc_applied[self._walker.indices["pelvis_body"]] = self._assistance.wrench(
+          self._walker.pelvis_quaternion(physics), self._walker.pelvis_angular_velocity(physics))
     if self._visual_actions:
       self._clock_speed = float(np.clip(1.0 + action[10], *CLOCK_SPEED_RANGE))
       self._clock.phase_offset = float(np.clip(action[11], *PHASE_OFFSET_RANGE))

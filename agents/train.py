@@ -183,6 +183,12 @@ def main(argv=None) -> int:
     parser.error(str(error))
   try:
     if args.resume:
+      if overrides.get('assistance') is not None:
+        # The hand fades with each environment's own step count, which the
+        # checkpoint does not hold: a resumed run would restart the fade.
+        parser.error('--resume cannot continue a run with --env assistance '
+                     '(its fade restarts with the environments); start a new '
+                     'stage from the checkpoint with --init-from instead')
       if args.init_from:
         parser.error('--init-from starts a new run; it cannot be combined '
                      'with --resume')

@@ -44,6 +44,8 @@ def test_bad_arguments_give_clear_messages(capsys, tmp_path):
              'must divide')
   fails_with(capsys, ['--task', 'blind'] + base + ['--resume'],
              'no checkpoint file')
+  fails_with(capsys, ['--task', 'blind'] + base + ['--resume', '--env', 'assistance=1.0'],
+             'start a new stage')
   fails_with(capsys, ['--task', 'blind', '--workdir', workdir], '--samples')
 
 

@@ -45,3 +45,19 @@ def test_ships_a_two_stage_curriculum_with_its_lineage(tmp_path):
   with open(os.path.join(out, 'metadata.json')) as f:
     assert json.load(f)['sha256'] == checkpoint.file_sha256(os.path.join(out, 'checkpoint.npz'))
   agents.load_controller(out)  # the shipped checkpoint loads
+
+  # A fresh checkout has no runs/: resumed from the shipment, the last stage
+  # ships again with the earlier stages taken from the earlier shipment.
+  with open(os.path.join(out, 'metadata.json')) as f:
+    before = json.load(f)
+  import shutil
+  shutil.rmtree(first)
+  assert train.main(RUN + ['--samples', '256', '--workdir', second, '--resume',
+                           '--env', 'min_reward=0.4']) == 0
+  info = ship_controller.ship(second, out)
+  assert [s['samples'] for s in info['stages']] == [256, 256]
+  assert info['stages'][0]['config'] == before['stages'][0]['config']
+  assert info['stages'][1]['config_changes'] == {'discount': 0.99}
+  rows = loggers.read_csv(os.path.join(out, 'lineage_metrics.csv'))
+  assert [(r['stage'], int(r['total_samples'])) for r in rows] == [
+      ('0', 128), ('0', 256), ('1', 384), ('1', 512)]

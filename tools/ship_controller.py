@@ -34,11 +34,14 @@ def _rows_up_to(metrics_path, samples):
   return [r for r in loggers.read_csv(metrics_path) if int(float(r["samples"])) <= samples]
 
 
-def lineage(checkpoint_path):
+def lineage(checkpoint_path, shipped_stages=()):
   """The curriculum's stages, first to last: dicts of run, samples used, metadata.
 
   A stage's samples are those it had when the next stage started from it
-  (the next stage's record), or, for the last stage, its checkpoint's.
+  (the next stage's record), or, for the last stage, its checkpoint's. Where
+  an earlier stage's run is gone (a fresh checkout has no runs/), the chain
+  goes on from `shipped_stages`, the stage list of the controller shipped
+  before.
   """
   metadata = checkpoint.read_metadata(checkpoint_path)
   stages = [{"run": os.path.dirname(checkpoint_path), "samples": int(metadata["samples"]),
@@ -46,11 +49,17 @@ def lineage(checkpoint_path):
   record = metadata.get("init_from")
   while record:
     path = record["path"]
+    run = os.path.dirname(path)
     try:
       parent = checkpoint.read_metadata(path)
     except checkpoint.CheckpointError:
-      parent = {}  # gone: keep what the record says
-    stages.append({"run": os.path.dirname(path), "samples": int(record["samples"]),
+      known = [s["run"] for s in shipped_stages]
+      if run in known:  # gone: the earlier shipment knew this stage and those before it
+        earlier = list(shipped_stages[:known.index(run) + 1])
+        earlier[-1] = dict(earlier[-1], samples=int(record["samples"]))
+        return [dict(s, metadata={**s, "config": s.get("config")}) for s in earlier] + stages[::-1]
+      parent = {}  # gone and unknown: keep what the record says
+    stages.append({"run": run, "samples": int(record["samples"]),
                    "metadata": {**record, **{k: parent[k] for k in ("init_from",) if k in parent}}})
     record = parent.get("init_from")
   return stages[::-1]
@@ -61,6 +70,7 @@ def _stage_summary(index, stage, first_config):
   config = m.get("config") or {}
   return {"stage": index, "run": stage["run"], "samples": stage["samples"],
           "task_overrides": m.get("task_overrides"), "seed": m.get("seed"),
+          "config": config,
           "config_changes": {k: v for k, v in config.items() if first_config.get(k) != v}}
 
 
@@ -81,15 +91,28 @@ def ship(run_dir, out_dir):
     writer.write(row)
   writer.close()
 
-  stages = lineage(source)
+  lineage_csv = os.path.join(out_dir, "lineage_metrics.csv")
+  shipped_stages, shipped_rows = (), []
+  if os.path.exists(os.path.join(out_dir, "metadata.json")):
+    with open(os.path.join(out_dir, "metadata.json")) as f:
+      shipped_stages = tuple(json.load(f).get("stages", ()))
+  if os.path.exists(lineage_csv):
+    shipped_rows = loggers.read_csv(lineage_csv)
+  stages = lineage(source, shipped_stages)
   combined, offset, boundaries = [], 0, []
   for index, stage in enumerate(stages):
     boundaries.append((offset, os.path.basename(stage["run"].rstrip("/")) or stage["run"]))
-    for row in _rows_up_to(os.path.join(stage["run"], "metrics.csv"), stage["samples"]):
+    own = os.path.join(stage["run"], "metrics.csv")
+    if os.path.exists(own):
+      rows = _rows_up_to(own, stage["samples"])
+    else:  # the run is gone: the rows the earlier shipment kept of it
+      rows = [r for r in shipped_rows if r["run"] == stage["run"]
+              and int(float(r["samples"])) <= stage["samples"]]
+    for row in rows:
+      row = {k: v for k, v in row.items() if k not in STAGE_FIELDS}
       combined.append(dict(row, stage=index, run=stage["run"],
                            total_samples=offset + int(float(row["samples"]))))
     offset += stage["samples"]
-  lineage_csv = os.path.join(out_dir, "lineage_metrics.csv")
   if os.path.exists(lineage_csv):
     os.remove(lineage_csv)
   writer = loggers.CSVLogger(lineage_csv, STAGE_FIELDS + training.METRIC_FIELDS)
@@ -105,7 +128,7 @@ def ship(run_dir, out_dir):
           "elapsed_seconds", "code_version", "date", "observation_layout", "blind")
   info = {k: metadata[k] for k in keep if k in metadata}
   info["total_samples"] = offset
-  first_config = stages[0]["metadata"].get("config") or {}
+  first_config = stages[0]["metadata"].get("config") or stages[0].get("config") or {}
   info["stages"] = [_stage_summary(i, s, first_config) for i, s in enumerate(stages)]
   info["wall_time_hours"] = round(metadata.get("elapsed_seconds", 0.0) / 3600, 3)
   info["sha256"] = checkpoint.file_sha256(target)

@@ -50,10 +50,7 @@ def _check_overrides(name, overrides):
     commands.CommandRanges.from_dict(overrides["command_ranges"])
   if "assistance" in overrides:
     assistance_lib.Assistance.from_spec(overrides["assistance"])
-  force = overrides.get("max_swing_force")
-  if force is not None and (isinstance(force, bool) or not isinstance(force, (int, float))
-                            or not np.isfinite(force) or force <= 0):
-    raise ValueError(f"max_swing_force must be a positive number of newtons or None, got {force!r}")
+  walking.check_max_swing_force(overrides.get("max_swing_force"))
   min_reward = overrides.get("min_reward")
   if min_reward is not None and not (isinstance(min_reward, (int, float)) and 0 <= min_reward < 1):
     raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")
@@ -86,8 +83,9 @@ def load(name, **overrides):
   command_ranges, a dict for `CommandRanges.from_dict` (drawn commands'
   ranges and mode probabilities: a command curriculum); max_swing_force (N:
   a foot loaded beyond it in full swing ends the episode, for training;
-  default off); assistance (a fading virtual torque holding the pelvis
-  upright, `tasks/assistance.py`, for training; default off). `blind` and any task
+  default off); assistance (a fading virtual hand that carries part of the
+  weight and holds the pelvis upright, `tasks/assistance.py`, for
+  training; default off). `blind` and any task
   given a terrain return a composer.Environment; a visual regimen without a
   terrain returns a `RegimenEnvironment` drawing each episode's terrain.
   """

@@ -37,6 +37,14 @@ FORCE_TRANSITION, HEIGHT_TRANSITION = 0.2, 0.7
 SWING_LOAD_GRACE_STEPS = 25
 
 
+def check_max_swing_force(force):
+  """`force` if it is None or a positive number of newtons, else ValueError."""
+  if force is not None and (isinstance(force, bool) or not isinstance(force, (int, float))
+                            or not np.isfinite(force) or force <= 0):
+    raise ValueError(f"max_swing_force must be a positive number of newtons or None, got {force!r}")
+  return force
+
+
 def _difficulty_sampler(difficulty):
   """A number, a (low, high) uniform range, or a callable(random_state)."""
   if callable(difficulty):
@@ -96,9 +104,7 @@ class Walking(composer.Task):
     self._visual_actions = bool(visual_actions)
     self._start = start
     self._min_reward = min_reward
-    if max_swing_force is not None and not (np.isfinite(max_swing_force) and max_swing_force > 0):
-      raise ValueError(f"max_swing_force must be a positive force in N or None, got {max_swing_force!r}")
-    self._max_swing_force = max_swing_force
+    self._max_swing_force = check_max_swing_force(max_swing_force)
     self._assistance = assistance_lib.Assistance.from_spec(assistance)
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=PHYSICS_TIMESTEP)
 

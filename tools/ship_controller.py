@@ -57,7 +57,7 @@ def lineage(checkpoint_path, shipped_stages=()):
       if run in known:  # gone: the earlier shipment knew this stage and those before it
         earlier = list(shipped_stages[:known.index(run) + 1])
         earlier[-1] = dict(earlier[-1], samples=int(record["samples"]))
-        return [dict(s, metadata={**s, "config": s.get("config")}) for s in earlier] + stages[::-1]
+        return [dict(s, metadata=dict(s)) for s in earlier] + stages[::-1]
       parent = {}  # gone and unknown: keep what the record says
     stages.append({"run": run, "samples": int(record["samples"]),
                    "metadata": {**record, **{k: parent[k] for k in ("init_from",) if k in parent}}})

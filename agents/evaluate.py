@@ -16,8 +16,11 @@ the fall rate and the mean episode duration in seconds):
     start along the commanded heading (m); only for zero turn commands.
   touchdowns_per_cycle: touchdowns of each foot per clock cycle, averaged
     over both feet (a walk at the clock's cadence gives about 1).
+  end_reason: how the episode ended (the task's `end_reason`: time_limit,
+    pelvis_low, body_contact, ...); summaries count them in `end_reasons`.
 """
 import argparse
+import collections
 import json
 import os
 import sys
@@ -92,6 +95,8 @@ def summarise(episodes):
       "lateral_speed": mean("lateral_speed"),
       "max_lateral_drift": float(np.max(drifts)) if drifts else None,
       "touchdowns_per_cycle": mean("touchdowns_per_cycle"),
+      "end_reasons": dict(sorted(collections.Counter(
+          str(e.get("end_reason")) for e in episodes).items())),
   }
 
 
@@ -120,13 +125,14 @@ def evaluate(controller, episodes=100, seconds=20.0, bin_episodes=5, bin_seconds
 def format_table(result):
   rows = [("test 0.8 m/s", result["test_command"])] + list(result["command_bins"].items())
   out = [f"{'condition':24s} {'n':>4s} {'falls':>6s} {'secs':>6s} {'v_fwd':>7s} {'|err|':>6s} {'v_lat':>7s} "
-         f"{'drift':>6s} {'td/cyc':>6s}"]
+         f"{'drift':>6s} {'td/cyc':>6s}  ends"]
   for name, s in rows:
     drift = "" if s["max_lateral_drift"] is None else f"{s['max_lateral_drift']:.2f}"
     out.append(f"{name:24s} {s['episodes']:4d} {s['fall_rate']:6.2f} {s['mean_seconds']:6.1f} "
                f"{s['forward_speed']:7.3f} "
                f"{s['forward_speed_error']:6.3f} {s['lateral_speed']:7.3f} {drift:>6s} "
-               f"{s['touchdowns_per_cycle']:6.2f}")
+               f"{s['touchdowns_per_cycle']:6.2f}  "
+               + " ".join(f"{k}:{v}" for k, v in s.get("end_reasons", {}).items()))
   return "\n".join(out)
 
 

@@ -13,7 +13,8 @@ an uninterrupted run. `--blind` trains a residual controller on a frozen
 blind controller (`agents.residual`); a resumed residual run finds its blind
 controller where the checkpoint recorded it unless --blind says otherwise.
 `--init-from` starts a new run (a curriculum stage, with its own --env and
---set) from another run's parameters:
+--set) from another run's parameters; its config is the source run's, with
+the --set fields changed:
 
   python -m agents.train --task blind --samples 4e6 --workdir runs/stage2 \
       --init-from runs/blind --env 'command_ranges={"modes": {"walk": 1}}'
@@ -79,10 +80,11 @@ def _convert(field: dataclasses.Field, text: str):
   return kind(text)
 
 
-def config_from_overrides(overrides) -> config_lib.PPOConfig:
-  """PPOConfig with `field=value` overrides applied and validated."""
+def config_from_overrides(overrides, base=None) -> config_lib.PPOConfig:
+  """PPOConfig with `field=value` overrides applied to `base` (default: the
+  defaults) and validated."""
   fields = {f.name: f for f in dataclasses.fields(config_lib.PPOConfig)}
-  values = {}
+  values = {} if base is None else dataclasses.asdict(base)
   for item in overrides:
     name, sep, text = item.partition('=')
     if not sep:
@@ -147,7 +149,8 @@ def make_parser() -> argparse.ArgumentParser:
   parser.add_argument('--init-from', default=None, metavar='CHECKPOINT',
                       help='start a new run from this checkpoint\'s network '
                            'parameters and observation statistics (a '
-                           'curriculum stage; file or run directory)')
+                           'curriculum stage; file or run directory); the '
+                           'config is the source\'s, --set changes fields')
   parser.add_argument('--checkpoint-minutes', type=float, default=5.0,
                       help='minutes between checkpoints (default 5)')
   parser.add_argument('--eval-episodes', type=_non_negative_int, default=3,
@@ -201,9 +204,16 @@ def main(argv=None) -> int:
         seed = int(metadata['seed'])
       if 'blind' in metadata:
         blind = residual.recorded_blind(metadata, checkpoint_path, blind)
+    elif args.init_from:
+      # A stage continues its source's settings; --set says what changes.
+      from agents import controller as controller_lib
+      source = checkpoint.read_metadata(
+          controller_lib.resolve_checkpoint_path(args.init_from))
+      config = config_from_overrides(
+          args.set, base=config_lib.PPOConfig.from_dict(source['config']))
     else:
       config = config_from_overrides(args.set)
-  except (ValueError, KeyError) as error:
+  except (ValueError, KeyError, checkpoint.CheckpointError) as error:
     parser.error(str(error))
   seed = 0 if seed is None else seed
   try:

@@ -134,8 +134,19 @@ def test_init_from_starts_a_curriculum_stage(tmp_path, capsys):
   third = str(tmp_path / 'third')
   assert train.main(base + ['--samples', '128', '--workdir', third,
                             '--init-from', second]) == 0
-  assert checkpoint.read_metadata(
-      os.path.join(third, 'checkpoint.npz'))['total_samples'] == 384
+  third_metadata = checkpoint.read_metadata(os.path.join(third, 'checkpoint.npz'))
+  assert third_metadata['total_samples'] == 384
+  # Its config is the second stage's (learning turned off, tiny network),
+  # not the defaults; --set changes a field on top.
+  assert third_metadata['config']['learning_rate'] == 0
+  assert third_metadata['config']['hidden_sizes'] == [16]
+  fourth = str(tmp_path / 'fourth')
+  assert train.main(base + ['--samples', '128', '--workdir', fourth,
+                            '--init-from', third, '--set', 'learning_rate=1e-4']) == 0
+  fourth_config = checkpoint.read_metadata(os.path.join(fourth, 'checkpoint.npz'))['config']
+  assert fourth_config['learning_rate'] == 1e-4 and fourth_config['critic_learning_rate'] == 0
+  fails_with(capsys, base + ['--samples', '128', '--workdir', str(tmp_path / 'none'),
+                             '--init-from', str(tmp_path / 'missing')], 'missing')
   # It cannot be combined with --resume, and a network that does not fit is refused.
   fails_with(capsys, base + ['--samples', '256', '--workdir', second, '--resume',
                              '--init-from', first], 'cannot be combined')

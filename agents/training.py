@@ -168,6 +168,13 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   observation_size = sum(layout.values())
   action_size = int(np.prod(probe.action_spec().shape))
   mirror_maps = mirror_lib.mirror_maps_of(probe)
+  episode_steps = getattr(getattr(probe, 'task', None), 'time_limit_steps', None)
+  if episode_steps is not None and config.rollout_length < episode_steps:
+    # Every iteration starts fresh episodes, so nothing past the rollout's
+    # end is ever lived: a policy trained so meets its first fall there.
+    log(f'warning: rollout_length {config.rollout_length} is shorter than '
+        f'the episode limit ({episode_steps} steps): training sees only the '
+        f'first {config.rollout_length} steps of every episode')
   close = getattr(probe, 'close', None)
   if callable(close):
     close()

@@ -112,6 +112,9 @@ def test_init_from_starts_a_curriculum_stage(tmp_path, capsys):
   base = ['--task', 'blind', '--num-workers', '0', '--eval-episodes', '0',
           '--no-progress'] + TINY
   assert train.main(base + ['--samples', '128', '--workdir', first]) == 0
+  # 64-step rollouts never reach the 300-step episode limit: it says so.
+  assert ('rollout_length 64 is shorter than the episode limit (300 steps)'
+          in capsys.readouterr().out)
   source = os.path.join(first, 'checkpoint.npz')
   source_state, _ = checkpoint.load(source)
   second = str(tmp_path / 'second')
@@ -141,8 +144,11 @@ def test_init_from_starts_a_curriculum_stage(tmp_path, capsys):
   assert third_metadata['config']['learning_rate'] == 0
   assert third_metadata['config']['hidden_sizes'] == [16]
   fourth = str(tmp_path / 'fourth')
+  capsys.readouterr()
   assert train.main(base + ['--samples', '128', '--workdir', fourth,
-                            '--init-from', third, '--set', 'learning_rate=1e-4']) == 0
+                            '--init-from', third, '--set', 'learning_rate=1e-4',
+                            '--env', 'time_limit=1.0']) == 0
+  assert 'shorter than the episode limit' not in capsys.readouterr().out  # 50-step episodes
   fourth_config = checkpoint.read_metadata(os.path.join(fourth, 'checkpoint.npz'))['config']
   assert fourth_config['learning_rate'] == 1e-4 and fourth_config['critic_learning_rate'] == 0
   fails_with(capsys, base + ['--samples', '128', '--workdir', str(tmp_path / 'none'),

@@ -39,6 +39,7 @@ def test_time_limit_truncates_with_discount_one():
   steps = [env.step(np.zeros(10)) for _ in range(5)]
   assert [s.step_type for s in steps] == [dm_env.StepType.MID] * 4 + [dm_env.StepType.LAST]
   assert steps[-1].discount == 1.0 and env.task.end_reason == "time_limit"
+  assert env.task.time_limit_steps == 5
   assert env.step(np.zeros(10)).first()  # the next step starts a new episode
 
 

@@ -169,6 +169,11 @@ class Walking(composer.Task):
     return self._heading
 
   @property
+  def time_limit_steps(self):
+    """Control steps after which an episode ends by the time limit."""
+    return self._time_limit_steps
+
+  @property
   def step_count(self):
     return self._step_count
 

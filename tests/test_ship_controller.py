@@ -61,3 +61,16 @@ def test_ships_a_two_stage_curriculum_with_its_lineage(tmp_path):
   rows = loggers.read_csv(os.path.join(out, 'lineage_metrics.csv'))
   assert [(r['stage'], int(r['total_samples'])) for r in rows] == [
       ('0', 128), ('0', 256), ('1', 384), ('1', 512)]
+
+  # A stage started from the shipped controller itself, shipped over it:
+  # the stages behind the replaced checkpoint come from its metadata.
+  third = str(tmp_path / 'third')
+  assert train.main(RUN + ['--samples', '128', '--workdir', third, '--init-from', out,
+                           '--set', 'init_std=0.08']) == 0
+  info = ship_controller.ship(third, out)
+  assert [s['samples'] for s in info['stages']] == [256, 256, 128]
+  assert info['total_samples'] == 640
+  assert info['stages'][2]['config_changes'] == {'discount': 0.99, 'init_std': 0.08}
+  rows = loggers.read_csv(os.path.join(out, 'lineage_metrics.csv'))
+  assert [(r['stage'], int(r['total_samples'])) for r in rows] == [
+      ('0', 128), ('0', 256), ('1', 384), ('1', 512), ('2', 640)]

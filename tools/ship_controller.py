@@ -34,14 +34,16 @@ def _rows_up_to(metrics_path, samples):
   return [r for r in loggers.read_csv(metrics_path) if int(float(r["samples"])) <= samples]
 
 
-def lineage(checkpoint_path, shipped_stages=()):
+def lineage(checkpoint_path, shipped_stages=(), shipped_sha256=None):
   """The curriculum's stages, first to last: dicts of run, samples used, metadata.
 
   A stage's samples are those it had when the next stage started from it
   (the next stage's record), or, for the last stage, its checkpoint's. Where
   an earlier stage's run is gone (a fresh checkout has no runs/), the chain
   goes on from `shipped_stages`, the stage list of the controller shipped
-  before.
+  before. A stage started from that shipped controller itself (its record's
+  sha256 is `shipped_sha256`) has those stages behind it; a file whose
+  sha256 is not the one recorded (overwritten since) counts as gone.
   """
   metadata = checkpoint.read_metadata(checkpoint_path)
   stages = [{"run": os.path.dirname(checkpoint_path), "samples": int(metadata["samples"]),
@@ -50,8 +52,14 @@ def lineage(checkpoint_path, shipped_stages=()):
   while record:
     path = record["path"]
     run = os.path.dirname(path)
+    if shipped_stages and shipped_sha256 is not None and record.get("sha256") == shipped_sha256:
+      earlier = list(shipped_stages)
+      earlier[-1] = dict(earlier[-1], samples=int(record["samples"]))
+      return [dict(s, metadata=dict(s)) for s in earlier] + stages[::-1]
     try:
       parent = checkpoint.read_metadata(path)
+      if record.get("sha256") not in (None, checkpoint.file_sha256(path)):
+        raise checkpoint.CheckpointError(f"{path}: not the checkpoint the record names")
     except checkpoint.CheckpointError:
       known = [s["run"] for s in shipped_stages]
       if run in known:  # gone: the earlier shipment knew this stage and those before it
@@ -78,6 +86,17 @@ def ship(run_dir, out_dir):
   source = os.path.join(run_dir, "checkpoint.npz")
   metadata = checkpoint.read_metadata(source)  # raises on a bad file, naming it
   os.makedirs(out_dir, exist_ok=True)
+  # The lineage first: the run may have started from the controller this
+  # shipment replaces.
+  lineage_csv = os.path.join(out_dir, "lineage_metrics.csv")
+  shipped_stages, shipped_rows, shipped_sha256 = (), [], None
+  if os.path.exists(os.path.join(out_dir, "metadata.json")):
+    with open(os.path.join(out_dir, "metadata.json")) as f:
+      shipped = json.load(f)
+    shipped_stages, shipped_sha256 = tuple(shipped.get("stages", ())), shipped.get("sha256")
+  if os.path.exists(lineage_csv):
+    shipped_rows = loggers.read_csv(lineage_csv)
+  stages = lineage(source, shipped_stages, shipped_sha256)
   target = os.path.join(out_dir, "checkpoint.npz")
   shutil.copyfile(source, target + ".tmp")
   os.replace(target + ".tmp", target)
@@ -91,14 +110,6 @@ def ship(run_dir, out_dir):
     writer.write(row)
   writer.close()
 
-  lineage_csv = os.path.join(out_dir, "lineage_metrics.csv")
-  shipped_stages, shipped_rows = (), []
-  if os.path.exists(os.path.join(out_dir, "metadata.json")):
-    with open(os.path.join(out_dir, "metadata.json")) as f:
-      shipped_stages = tuple(json.load(f).get("stages", ()))
-  if os.path.exists(lineage_csv):
-    shipped_rows = loggers.read_csv(lineage_csv)
-  stages = lineage(source, shipped_stages)
   combined, offset, boundaries = [], 0, []
   for index, stage in enumerate(stages):
     boundaries.append((offset, os.path.basename(stage["run"].rstrip("/")) or stage["run"]))

@@ -147,11 +147,16 @@ def main(argv=None):
   args = parser.parse_args(argv)
   if not os.path.isdir(args.controller):
     parser.error(f"no controller directory at {args.controller!r}")
-  import agents  # the checkpoint loader; imported here so the module stays light
+  # The checkpoint loader; imported here so the module stays light.
+  import agents  # pylint: disable=g-import-not-at-top
+  from agents import checkpoint  # pylint: disable=g-import-not-at-top
   controller = agents.load_controller(args.controller)
   result = evaluate(controller, args.episodes, args.seconds, args.bin_episodes, seed=args.seed,
                     log=lambda m: print(m, file=sys.stderr))
   print(format_table(result))
+  # Which checkpoint these figures are of.
+  result["checkpoint_sha256"] = checkpoint.file_sha256(
+      os.path.join(args.controller, agents.CHECKPOINT_NAME))
   path = os.path.join(args.controller, "evaluation.json")
   tmp = path + ".tmp"
   with open(tmp, "w") as f:

@@ -74,3 +74,15 @@ def test_ships_a_two_stage_curriculum_with_its_lineage(tmp_path):
   rows = loggers.read_csv(os.path.join(out, 'lineage_metrics.csv'))
   assert [(r['stage'], int(r['total_samples'])) for r in rows] == [
       ('0', 128), ('0', 256), ('1', 384), ('1', 512), ('2', 640)]
+
+  # Its evaluation names the checkpoint; shipping again (the run resumed)
+  # keeps the stages and removes the evaluation of the replaced checkpoint.
+  from agents import evaluate
+  evaluate.main([out, '--episodes', '1', '--seconds', '0.1', '--bin-episodes', '1'])
+  with open(os.path.join(out, 'evaluation.json')) as f:
+    assert json.load(f)['checkpoint_sha256'] == checkpoint.file_sha256(
+        os.path.join(out, 'checkpoint.npz'))
+  assert train.main(RUN + ['--samples', '256', '--workdir', third, '--resume']) == 0
+  info = ship_controller.ship(third, out)
+  assert [s['samples'] for s in info['stages']] == [256, 256, 256]
+  assert not os.path.exists(os.path.join(out, 'evaluation.json'))

@@ -12,8 +12,8 @@ earlier stages are followed back through the checkpoints' records, and
 metadata.json lists every stage (run, samples used, task overrides, config
 changes); lineage_metrics.csv holds all stages' rows with `total_samples`
 counted from the first, and learning_curve.png draws them with the stage
-boundaries. Then run `python -m agents.evaluate controllers/NAME` for
-evaluation.json.
+boundaries. An evaluation.json of the checkpoint replaced is removed: run
+`python -m agents.evaluate controllers/NAME` for the new one.
 """
 import json
 import os
@@ -61,9 +61,14 @@ def lineage(checkpoint_path, shipped_stages=(), shipped_sha256=None):
       if record.get("sha256") not in (None, checkpoint.file_sha256(path)):
         raise checkpoint.CheckpointError(f"{path}: not the checkpoint the record names")
     except checkpoint.CheckpointError:
+      # Gone: the earlier shipment may know this stage (or the one that
+      # started from it, shipped before) and those before it.
       known = [s["run"] for s in shipped_stages]
-      if run in known:  # gone: the earlier shipment knew this stage and those before it
-        earlier = list(shipped_stages[:known.index(run) + 1])
+      child = stages[-1]["run"]
+      end = (known.index(run) + 1 if run in known
+             else known.index(child) if child in known[1:] else None)
+      if end is not None:
+        earlier = list(shipped_stages[:end])
         earlier[-1] = dict(earlier[-1], samples=int(record["samples"]))
         return [dict(s, metadata=dict(s)) for s in earlier] + stages[::-1]
       parent = {}  # gone and unknown: keep what the record says
@@ -100,6 +105,10 @@ def ship(run_dir, out_dir):
   target = os.path.join(out_dir, "checkpoint.npz")
   shutil.copyfile(source, target + ".tmp")
   os.replace(target + ".tmp", target)
+  # Figures of the replaced checkpoint would now describe the wrong one.
+  stale = os.path.join(out_dir, "evaluation.json")
+  if os.path.exists(stale):
+    os.remove(stale)
   # A run stopped between checkpoints has metric rows past its checkpoint.
   metrics = os.path.join(out_dir, "metrics.csv")
   rows = _rows_up_to(os.path.join(run_dir, "metrics.csv"), metadata["samples"])

@@ -49,13 +49,18 @@ def lineage(checkpoint_path, shipped_stages=(), shipped_sha256=None):
   stages = [{"run": os.path.dirname(checkpoint_path), "samples": int(metadata["samples"]),
              "metadata": metadata}]
   record = metadata.get("init_from")
+
+  def from_shipped(end):
+    """The first `end` shipped stages, the last cut where `record` left it, then ours."""
+    earlier = list(shipped_stages[:end])
+    earlier[-1] = dict(earlier[-1], samples=int(record["samples"]))
+    return [dict(s, metadata=dict(s)) for s in earlier] + stages[::-1]
+
   while record:
     path = record["path"]
     run = os.path.dirname(path)
     if shipped_stages and shipped_sha256 is not None and record.get("sha256") == shipped_sha256:
-      earlier = list(shipped_stages)
-      earlier[-1] = dict(earlier[-1], samples=int(record["samples"]))
-      return [dict(s, metadata=dict(s)) for s in earlier] + stages[::-1]
+      return from_shipped(len(shipped_stages))
     try:
       parent = checkpoint.read_metadata(path)
       if record.get("sha256") not in (None, checkpoint.file_sha256(path)):
@@ -68,9 +73,7 @@ def lineage(checkpoint_path, shipped_stages=(), shipped_sha256=None):
       end = (known.index(run) + 1 if run in known
              else known.index(child) if child in known[1:] else None)
       if end is not None:
-        earlier = list(shipped_stages[:end])
-        earlier[-1] = dict(earlier[-1], samples=int(record["samples"]))
-        return [dict(s, metadata=dict(s)) for s in earlier] + stages[::-1]
+        return from_shipped(end)
       parent = {}  # gone and unknown: keep what the record says
     stages.append({"run": run, "samples": int(record["samples"]),
                    "metadata": {**record, **{k: parent[k] for k in ("init_from",) if k in parent}}})

@@ -15,6 +15,7 @@ over `fade_steps` control steps of this environment.
 """
 import dataclasses
 
+import mujoco
 import numpy as np
 
 # Gravity's toppling stiffness of the whole robot about its feet is about
@@ -62,11 +63,9 @@ class Assistance:
     self.steps_done += 1
     if s == 0.0:
       return np.zeros(6)
-    w, x, y, z = pelvis_quat
-    rotation = np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    rotation = np.empty(9)
+    mujoco.mju_quat2Mat(rotation, np.asarray(pelvis_quat, dtype=float))
+    rotation = rotation.reshape(3, 3)
     up = rotation[:, 2]
     tilt = np.cross(up, [0.0, 0.0, 1.0])  # axis * sin(angle) that rights the pelvis
     rate = rotation @ pelvis_angvel_body

@@ -12,6 +12,7 @@ the fall rate and the mean episode duration in seconds):
   fell: the episode ended by a fall before the time limit.
   forward_speed: mean pelvis velocity along the commanded heading (m/s).
   lateral_speed: mean pelvis velocity across it (m/s).
+  turn_rate: mean pelvis yaw rate (rad/s), from the unwrapped yaw.
   lateral_drift: largest distance of the pelvis from the line through the
     start along the commanded heading (m); only for zero turn commands.
   touchdowns_per_cycle: touchdowns of each foot per clock cycle, averaged
@@ -49,7 +50,7 @@ def run_episode(controller, command, seconds, seed):
   heading0 = task.heading
   in_contact = np.ones(2, dtype=bool)  # the standing pose has both feet down
   touchdowns = np.zeros(2, dtype=int)
-  velocities, lateral = [], []
+  velocities, lateral, yaws = [], [], [_yaw(walker.pelvis_quaternion(env.physics))]
   steps = 0
   while not ts.last():
     ts = env.step(controller.act(ts))
@@ -60,6 +61,7 @@ def run_episode(controller, command, seconds, seed):
     velocities.append((np.cos(h) * v[0] + np.sin(h) * v[1], -np.sin(h) * v[0] + np.cos(h) * v[1]))
     d = walker.pelvis_position(physics)[:2] - start
     lateral.append(-np.sin(heading0) * d[0] + np.cos(heading0) * d[1])
+    yaws.append(_yaw(walker.pelvis_quaternion(physics)))
     force = np.linalg.norm(cassie_lib.unpack_sensors(walker.sensor_block(physics))["foot_force"], axis=1)
     landed = ~in_contact & (force > TOUCHDOWN_N)
     touchdowns += landed
@@ -73,9 +75,15 @@ def run_episode(controller, command, seconds, seed):
       "end_reason": task.end_reason,
       "forward_speed": float(velocities[:, 0].mean()),
       "lateral_speed": float(velocities[:, 1].mean()),
+      "turn_rate": float((np.unwrap(yaws)[-1] - yaws[0]) / seconds_run),
       "lateral_drift": float(np.abs(lateral).max()) if command[2] == 0 else None,
       "touchdowns_per_cycle": float(touchdowns.mean() / cycles) if cycles > 0 else 0.0,
   }
+
+
+def _yaw(quat):
+  w, x, y, z = quat
+  return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
 def summarise(episodes):
@@ -84,15 +92,19 @@ def summarise(episodes):
     vals = [e[key] for e in episodes if e[key] is not None]
     return float(np.mean(vals)) if vals else None
   command = np.array([e["command"] for e in episodes])
-  forward_error = np.abs(np.array([e["forward_speed"] for e in episodes]) - command[:, 0])
+  def error(key, column):
+    return float(np.mean(np.abs(np.array([e[key] for e in episodes]) - command[:, column])))
   drifts = [e["lateral_drift"] for e in episodes if e["lateral_drift"] is not None]
   return {
       "episodes": len(episodes), "fall_rate": float(fell.mean()),
       "mean_seconds": float(np.mean([e["steps"] for e in episodes])) * 0.02,
       "survival_rate": float(1 - fell.mean()),
       "forward_speed": mean("forward_speed"),
-      "forward_speed_error": float(forward_error.mean()),
+      "forward_speed_error": error("forward_speed", 0),
       "lateral_speed": mean("lateral_speed"),
+      "lateral_speed_error": error("lateral_speed", 1),
+      "turn_rate": mean("turn_rate"),
+      "turn_rate_error": error("turn_rate", 2),
       "max_lateral_drift": float(np.max(drifts)) if drifts else None,
       "touchdowns_per_cycle": mean("touchdowns_per_cycle"),
       "end_reasons": dict(sorted(collections.Counter(
@@ -125,12 +137,14 @@ def evaluate(controller, episodes=100, seconds=20.0, bin_episodes=5, bin_seconds
 def format_table(result):
   rows = [("test 0.8 m/s", result["test_command"])] + list(result["command_bins"].items())
   out = [f"{'condition':24s} {'n':>4s} {'falls':>6s} {'secs':>6s} {'v_fwd':>7s} {'|err|':>6s} {'v_lat':>7s} "
-         f"{'drift':>6s} {'td/cyc':>6s}  ends"]
+         f"{'|err|':>6s} {'turn':>6s} {'|err|':>6s} {'drift':>6s} {'td/cyc':>6s}  ends"]
   for name, s in rows:
     drift = "" if s["max_lateral_drift"] is None else f"{s['max_lateral_drift']:.2f}"
     out.append(f"{name:24s} {s['episodes']:4d} {s['fall_rate']:6.2f} {s['mean_seconds']:6.1f} "
                f"{s['forward_speed']:7.3f} "
-               f"{s['forward_speed_error']:6.3f} {s['lateral_speed']:7.3f} {drift:>6s} "
+               f"{s['forward_speed_error']:6.3f} {s['lateral_speed']:7.3f} "
+               f"{s['lateral_speed_error']:6.3f} {s['turn_rate']:6.3f} {s['turn_rate_error']:6.3f} "
+               f"{drift:>6s} "
                f"{s['touchdowns_per_cycle']:6.2f}  "
                + " ".join(f"{k}:{v}" for k, v in s.get("end_reasons", {}).items()))
   return "\n".join(out)

@@ -14,6 +14,7 @@ from cassie_suite import regimen_environment
 from cassie_suite import regimens
 from cassie_suite.tasks import assistance as assistance_lib
 from cassie_suite.tasks import commands
+from cassie_suite.tasks import rewards
 from cassie_suite.tasks import walking
 from cassie_suite.walkers import cassie
 
@@ -21,7 +22,7 @@ ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty",
               "min_reward", "start", "command_ranges", "max_swing_force",
-              "assistance")
+              "assistance", "deadbands", "reward_kernels")
 # Episodes on a test apparatus: long enough to walk the 3-3.5 m approach,
 # cross a 1.5 m obstacle and the 1 m beyond it at 0.8 m/s (about 7.5 s).
 APPARATUS_EPISODE_SECONDS = 10.0
@@ -51,6 +52,8 @@ def _check_overrides(name, overrides):
   if "assistance" in overrides:
     assistance_lib.Assistance.from_spec(overrides["assistance"])
   walking.check_max_swing_force(overrides.get("max_swing_force"))
+  rewards.Deadbands.from_dict(overrides.get("deadbands"))
+  rewards.with_kernels(overrides.get("reward_kernels"))
   min_reward = overrides.get("min_reward")
   if min_reward is not None and not (isinstance(min_reward, (int, float)) and 0 <= min_reward < 1):
     raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")
@@ -58,7 +61,7 @@ def _check_overrides(name, overrides):
 
 def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, visual=False,
                  min_reward=None, start=None, command_ranges=None, max_swing_force=None,
-                 assistance=None):
+                 assistance=None, deadbands=None, reward_kernels=None):
   if time_limit is None:
     time_limit = (APPARATUS_EPISODE_SECONDS if terrain in arenas.APPARATUS
                   else walking.TRAINING_EPISODE_STEPS * walking.CONTROL_TIMESTEP)
@@ -67,7 +70,8 @@ def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, v
       time_limit_steps=int(round(time_limit / walking.CONTROL_TIMESTEP)),
       difficulty=difficulty, visual_actions=visual, height_map=visual, min_reward=min_reward,
       start=start, command_ranges=commands.CommandRanges.from_dict(command_ranges or {}),
-      max_swing_force=max_swing_force, assistance=assistance)
+      max_swing_force=max_swing_force, assistance=assistance, deadbands=deadbands,
+      reward_kernels=reward_kernels)
   return environment.Environment(task, random_state=seed)
 
 
@@ -85,7 +89,11 @@ def load(name, **overrides):
   a foot loaded beyond it in full swing ends the episode, for training;
   default off); assistance (a fading virtual hand that carries part of the
   weight and holds the pelvis upright, `tasks/assistance.py`, for
-  training; default off). `blind` and any task
+  training; default off); deadbands, a dict {"velocity": m/s,
+  "orientation": quaternion distance} of reward dead bands (default the
+  framework's 0.05 and 0.005); reward_kernels, {term: {"weight": w,
+  "scale": s}} changing some reward terms (`rewards.with_kernels`).
+  `blind` and any task
   given a terrain return a composer.Environment; a visual regimen without a
   terrain returns a `RegimenEnvironment` drawing each episode's terrain.
   """
@@ -96,7 +104,8 @@ def load(name, **overrides):
                 visual=visual, min_reward=overrides.get("min_reward"),
                 start=overrides.get("start"), command_ranges=overrides.get("command_ranges"),
                 max_swing_force=overrides.get("max_swing_force"),
-                assistance=overrides.get("assistance"))
+                assistance=overrides.get("assistance"), deadbands=overrides.get("deadbands"),
+                reward_kernels=overrides.get("reward_kernels"))
   if not visual or "terrain" in overrides:
     default_difficulty = 0.0 if not visual else regimens.DIFFICULTY_RANGE
     terrain = overrides.get("terrain", "flat")
@@ -114,5 +123,6 @@ def load(name, **overrides):
     return _walking_env(terrain, terrain_seed, command=command, time_limit=kwargs["time_limit"],
                         difficulty=difficulty, visual=True, min_reward=kwargs["min_reward"],
                         start=kwargs["start"], command_ranges=kwargs["command_ranges"],
-                        max_swing_force=kwargs["max_swing_force"], assistance=kwargs["assistance"])
+                        max_swing_force=kwargs["max_swing_force"], assistance=kwargs["assistance"],
+                        deadbands=kwargs["deadbands"], reward_kernels=kwargs["reward_kernels"])
   return regimen_environment.RegimenEnvironment(regimen, make, seed=seed)

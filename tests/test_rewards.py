@@ -76,3 +76,41 @@ def test_action_torque_and_base_terms():
   # The framework's dead term, fixed: it now sees the angular velocity.
   assert rewards.base_rotational_velocity(s) == pytest.approx(5.0)
   assert rewards.reward_terms(s)["base_rotvel"] == pytest.approx(0.025 * math.exp(-10.0))
+
+
+def test_deadbands_can_be_narrowed_and_are_checked():
+  small = np.array([math.cos(0.05), math.sin(0.05), 0, 0])  # distance sin(0.05)^2 = 0.0025
+  none = rewards.Deadbands.from_dict({"velocity": 0, "orientation": 0})
+  assert rewards.base_orientation(state(pelvis_quat=small, deadbands=none)) == pytest.approx(
+      math.sin(0.05) ** 2)
+  slow = np.array([0.04, -0.03, 0])
+  assert rewards.x_velocity(state(pelvis_velocity=slow, deadbands=none)) == pytest.approx(0.04)
+  assert rewards.y_velocity(state(pelvis_velocity=slow, deadbands=none)) == pytest.approx(0.03)
+  # Keys left out keep the framework's bands.
+  only_velocity = rewards.Deadbands.from_dict({"velocity": 0.01})
+  assert only_velocity.orientation == 0.005
+  assert rewards.Deadbands.from_dict(None) == rewards.FRAMEWORK_DEADBANDS
+  with pytest.raises(ValueError, match="unknown deadband key"):
+    rewards.Deadbands.from_dict({"yaw": 0.0})
+  with pytest.raises(ValueError, match="velocity must be a number >= 0"):
+    rewards.Deadbands.from_dict({"velocity": -0.1})
+  with pytest.raises(ValueError, match="must be a dict"):
+    rewards.Deadbands.from_dict(0.0)
+
+
+def test_with_kernels_changes_only_the_named_terms():
+  terms = rewards.with_kernels({"x_vel": {"weight": 0.2}, "base_orientation": {"scale": 100}})
+  by_name = {t.name: t for t in terms}
+  assert (by_name["x_vel"].weight, by_name["x_vel"].scale) == (0.2, 2.0)
+  assert (by_name["base_orientation"].weight, by_name["base_orientation"].scale) == (0.1, 100.0)
+  assert [t.name for t in terms] == [t.name for t in rewards.TERMS]
+  assert all(a == b for a, b in zip(terms, rewards.TERMS) if a.name not in ("x_vel", "base_orientation"))
+  s = state(pelvis_velocity=np.array([0.5, 0, 0]))
+  assert rewards.reward_terms(s, terms)["x_vel"] == pytest.approx(0.2 * math.exp(-1.0))
+  assert rewards.with_kernels(None) is rewards.TERMS
+  with pytest.raises(ValueError, match="unknown reward term"):
+    rewards.with_kernels({"speed": {"weight": 1}})
+  with pytest.raises(ValueError, match="'weight' and/or 'scale'"):
+    rewards.with_kernels({"x_vel": {"kernel": 1}})
+  with pytest.raises(ValueError, match="scale must be a number >= 0"):
+    rewards.with_kernels({"x_vel": {"scale": float("nan")}})

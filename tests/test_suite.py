@@ -17,6 +17,8 @@ def test_all_tasks_load():
     ("blind", {"command": (1.0,)}, "three finite"),
     ("blind", {"difficulty": 1.5}, r"difficulty must be a number in \[0, 1\]"),
     ("blind", {"terrain": "lava"}, "unknown terrain 'lava'"),
+    ("blind", {"deadbands": {"yaw": 0}}, "unknown deadband key"),
+    ("blind", {"reward_kernels": {"x_vel": {"weight": -1}}}, "weight must be a number >= 0"),
 ])
 def test_bad_input_raises_value_error(name, overrides, match):
   with pytest.raises(ValueError, match=match):

@@ -53,6 +53,24 @@ def test_reward_terms_sum_to_reward_and_are_logged():
   assert 0.0 < ts.reward <= 1.0
 
 
+def test_reward_kernels_and_deadbands_reach_the_task_reward():
+  kernels = {"x_vel": {"weight": 0.3}, "trq_penalty": {"weight": 0.0}}
+  rewards_by_setting = []
+  for overrides in ({}, {"reward_kernels": kernels, "deadbands": {"velocity": 0.0}}):
+    env = cassie_suite.load("blind", seed=0, command=(0.8, 0.0, 0.0), **overrides)
+    env.reset()
+    ts = env.step(np.zeros(10))
+    rewards_by_setting.append((ts.reward, dict(env.task.reward_terms)))
+  (r0, t0), (r1, t1) = rewards_by_setting
+  assert r1 == pytest.approx(sum(t1.values()))
+  assert t1["trq_penalty"] == 0.0
+  # Standing still against 0.8 m/s: the error is far outside any dead band.
+  assert t1["x_vel"] == pytest.approx(3.0 * t0["x_vel"])
+  assert t1["y_vel"] <= t0["y_vel"]  # a small sideways speed is no longer free
+  for name in set(t0) - {"x_vel", "y_vel", "trq_penalty"}:
+    assert t1[name] == pytest.approx(t0[name])
+
+
 def test_seed_reproduces_an_episode():
   def episode(seed):
     env = cassie_suite.load("blind", seed=seed)

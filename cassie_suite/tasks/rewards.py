@@ -13,8 +13,46 @@ import numpy as np
 
 HIP_ROLL_YAW = np.array([0, 1, 5, 6])  # motor indices of hip roll and yaw, both legs
 FORCE_SCALE = 75.0   # N: foot force is measured in units of 75 N
-VELOCITY_DEADBAND = 0.05  # m/s
-ORIENTATION_DEADBAND = 0.005
+
+
+@dataclasses.dataclass(frozen=True)
+class Deadbands:
+  """Errors below these cost nothing; the defaults are the framework's.
+
+  The framework's orientation dead band, 0.005 in quaternion distance, is a
+  free yaw error of about 8.1 degrees: walking 14 m that far off heading is
+  2 m of drift at no cost. Training can narrow both (`from_dict`).
+  """
+  velocity: float = 0.05      # m/s, on each of the x and y velocity errors
+  orientation: float = 0.005  # quaternion distance 1 - <q, q*>^2
+
+  def __post_init__(self):
+    for name in ("velocity", "orientation"):
+      value = getattr(self, name)
+      if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+          np.isfinite(value) and value >= 0):
+        raise ValueError(f"deadband {name} must be a number >= 0, got {value!r}")
+      object.__setattr__(self, name, float(value))
+
+  @classmethod
+  def from_dict(cls, spec):
+    """Dead bands from {"velocity": m/s, "orientation": distance}; keys left out keep defaults."""
+    if spec is None:
+      return cls()
+    if isinstance(spec, cls):
+      return spec
+    if not isinstance(spec, dict):
+      raise ValueError(f"deadbands must be a dict, got {spec!r}")
+    unknown = sorted(set(spec) - {"velocity", "orientation"})
+    if unknown:
+      raise ValueError(f"unknown deadband key(s) {unknown}; allowed: ['orientation', 'velocity']")
+    return cls(**spec)
+
+  def to_dict(self):
+    return {"velocity": self.velocity, "orientation": self.orientation}
+
+
+FRAMEWORK_DEADBANDS = Deadbands()
 
 
 @dataclasses.dataclass
@@ -35,6 +73,7 @@ class StepState:
   action: np.ndarray             # (10,) PD target offsets sent this step
   previous_action: Optional[np.ndarray]  # None on an episode's first step
   torque: np.ndarray             # (10,) joint torques (N m)
+  deadbands: Deadbands = FRAMEWORK_DEADBANDS
 
 
 def quaternion_distance(q1, q2):
@@ -62,16 +101,16 @@ def _deadband(x, width):
 
 
 def x_velocity(s):
-  return _deadband(abs(s.pelvis_velocity[0] - target_velocity_world(s)[0]), VELOCITY_DEADBAND)
+  return _deadband(abs(s.pelvis_velocity[0] - target_velocity_world(s)[0]), s.deadbands.velocity)
 
 
 def y_velocity(s):
-  return _deadband(abs(s.pelvis_velocity[1] - target_velocity_world(s)[1]), VELOCITY_DEADBAND)
+  return _deadband(abs(s.pelvis_velocity[1] - target_velocity_world(s)[1]), s.deadbands.velocity)
 
 
 def base_orientation(s):
   d = quaternion_distance(s.pelvis_quat, heading_quaternion(s.heading))
-  return _deadband(d, ORIENTATION_DEADBAND)
+  return _deadband(d, s.deadbands.orientation)
 
 
 def _foot_force_velocity(s, leg):
@@ -154,6 +193,33 @@ TERMS = (
     Term("ctrl_penalty", action_change, 0.05, 8.0),
     Term("trq_penalty", hip_torque, 0.05, 0.075),
 )
+
+
+def with_kernels(spec, terms=TERMS):
+  """`terms` with some weights and scales changed: {name: {"weight": w, "scale": s}}.
+
+  A training choice (e.g. heavier velocity tracking); None keeps `terms`.
+  """
+  if spec is None:
+    return terms
+  if not isinstance(spec, dict):
+    raise ValueError(f"reward kernels must be a dict {{term: {{'weight': w, 'scale': s}}}}, got {spec!r}")
+  names = [t.name for t in terms]
+  unknown = sorted(set(spec) - set(names))
+  if unknown:
+    raise ValueError(f"unknown reward term(s) {unknown}; allowed: {names}")
+  changed = []
+  for term in terms:
+    change = spec.get(term.name, {})
+    if not isinstance(change, dict) or set(change) - {"weight", "scale"}:
+      raise ValueError(f"reward term {term.name!r}: give a dict with 'weight' and/or 'scale', "
+                       f"got {change!r}")
+    for key, value in change.items():
+      if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+          np.isfinite(value) and value >= 0):
+        raise ValueError(f"reward term {term.name!r}: {key} must be a number >= 0, got {value!r}")
+    changed.append(dataclasses.replace(term, **{k: float(v) for k, v in change.items()}))
+  return tuple(changed)
 
 
 def reward_terms(state, terms=TERMS):

@@ -64,7 +64,8 @@ class Walking(composer.Task):
   def __init__(self, walker, arena, command=None, time_limit_steps=TRAINING_EPISODE_STEPS,
                difficulty=0.0, visual_actions=False, start=None,
                command_ranges=commands_lib.CommandRanges(), min_reward=None,
-               height_map=False, max_swing_force=None, assistance=None):
+               height_map=False, max_swing_force=None, assistance=None, deadbands=None,
+               reward_kernels=None):
     """Args:
       walker: a `Cassie`.
       arena: a `TerrainArena`.
@@ -91,6 +92,13 @@ class Walking(composer.Task):
       assistance: None (the default, the study), or a fading virtual torque
         that holds the pelvis upright in training (`tasks/assistance.py`): a
         strength, or {"strength": s, "fade_steps": n}.
+      deadbands: None (the framework's reward dead bands), or a
+        `rewards.Deadbands` or dict {"velocity": m/s, "orientation":
+        quaternion distance}: errors below them cost nothing. Narrower
+        bands are a training choice that makes small heading errors count.
+      reward_kernels: None (the framework's weights and scales), or
+        {term: {"weight": w, "scale": s}} changing some terms
+        (`rewards.with_kernels`), a training choice.
     """
     self._walker = walker
     self._arena = arena
@@ -106,6 +114,8 @@ class Walking(composer.Task):
     self._min_reward = min_reward
     self._max_swing_force = check_max_swing_force(max_swing_force)
     self._assistance = assistance_lib.Assistance.from_spec(assistance)
+    self._deadbands = rewards.Deadbands.from_dict(deadbands)
+    self._reward_terms = rewards.with_kernels(reward_kernels)
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=PHYSICS_TIMESTEP)
 
     walker.observables.robot_state.enabled = True
@@ -155,6 +165,10 @@ class Walking(composer.Task):
   @property
   def assistance(self):
     return self._assistance
+
+  @property
+  def deadbands(self):
+    return self._deadbands
 
   @property
   def clock(self):
@@ -280,7 +294,7 @@ class Walking(composer.Task):
     self._clock.advance(CONTROL_TIMESTEP, self._clock_speed)
     self._heading += self._commands.command[2] * CONTROL_TIMESTEP
     state = self._step_state(physics)
-    self.reward_terms = rewards.reward_terms(state)
+    self.reward_terms = rewards.reward_terms(state, self._reward_terms)
     self._reward = sum(self.reward_terms.values())
     self._previous_action = self._action
     self._fallen, self.end_reason = self._check_fall(physics, state)
@@ -309,7 +323,7 @@ class Walking(composer.Task):
         swing_force=self._clock.swing_weights(FORCE_TRANSITION),
         swing_height=self._clock.swing_weights(HEIGHT_TRANSITION),
         action=self._action, previous_action=self._previous_action,
-        torque=w.motor_torques(physics))
+        torque=w.motor_torques(physics), deadbands=self._deadbands)
 
   def _check_fall(self, physics, state):
     pelvis = self._walker.pelvis_position(physics)

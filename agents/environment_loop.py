@@ -50,7 +50,9 @@ class EnvironmentLoop:
     Returns:
       The summary row that was logged: mean episode return and length over
       episodes that ended, their count, steps per second (overall and for
-      collection alone), and seconds in environment, policy and learner.
+      collection alone), seconds in environment, policy and learner, and,
+      where the tasks tell them, `end_reasons` (counts over the episodes
+      that ended) and `reward_terms` (each term's mean per step).
     """
     env, actor = self._environment, self._actor
     env_seconds = policy_seconds = learner_seconds = 0.0
@@ -88,6 +90,7 @@ class EnvironmentLoop:
 
     total_seconds = time.perf_counter() - started
     steps = num_steps * env.num_envs
+    statistics = env.pop_statistics().summary()
     counts = self._counter.increment(steps=steps, episodes=len(returns))
     result = {
         'steps': counts['steps'],
@@ -101,6 +104,9 @@ class EnvironmentLoop:
         'env_seconds': env_seconds,
         'policy_seconds': policy_seconds,
         'learner_seconds': learner_seconds,
+        # How the episodes that ended, ended; each reward term's mean per step.
+        'end_reasons': statistics['end_reasons'],
+        'reward_terms': statistics['reward_terms'],
     }
     self._logger.write(result)
     return result

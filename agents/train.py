@@ -6,8 +6,10 @@
       --samples 2e6 --workdir runs/combined
 
 The work directory receives metrics.csv (one row per iteration),
-learning_curve.png beside it, checkpoint.npz (every few minutes and at the
-end) and eval.json (a short deterministic evaluation at the end). `--resume`
+learning_curve.png beside it, episodes.jsonl (per iteration: how episodes
+ended and each reward term's mean per step), checkpoint.npz (every few
+minutes and at the end) and eval.json (a short deterministic evaluation at
+the end). `--resume`
 continues from checkpoint.npz; with the same seed the result is the same as
 an uninterrupted run. `--blind` trains a residual controller on a frozen
 blind controller (`agents.residual`); a resumed residual run finds its blind

@@ -32,6 +32,9 @@ from agents.ppo import config as config_lib
 METRICS_NAME = 'metrics.csv'
 CURVE_NAME = 'learning_curve.png'
 EVAL_NAME = 'eval.json'
+# One JSON line per iteration: how its episodes ended and what each reward
+# term paid per step (where the task tells them).
+EPISODES_NAME = 'episodes.jsonl'
 
 METRIC_FIELDS = (
     'iteration', 'samples', 'elapsed_seconds', 'episode_return',
@@ -53,6 +56,18 @@ def _truncate_metrics(path: str, iterations: int) -> None:
   for row in rows:
     writer.write(row)
   writer.close()
+
+
+def _truncate_episodes(path: str, iterations: int) -> None:
+  """Drops lines past the checkpoint, as `_truncate_metrics` does for rows."""
+  if not os.path.exists(path):
+    return
+  with open(path) as f:
+    lines = [line for line in f if line.strip()
+             and json.loads(line)['iteration'] <= iterations]
+  with open(path + '.tmp', 'w') as f:
+    f.writelines(lines)
+  os.replace(path + '.tmp', path)
 
 
 def warm_start(learner, path: str, observation_size: int, action_size: int,
@@ -156,6 +171,7 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   os.makedirs(workdir, exist_ok=True)
   checkpoint_path = os.path.join(workdir, agents.CHECKPOINT_NAME)
   metrics_path = os.path.join(workdir, METRICS_NAME)
+  episodes_path = os.path.join(workdir, EPISODES_NAME)
   if os.path.exists(checkpoint_path) and not resume:
     raise FileExistsError(
         f'{checkpoint_path} exists: pass --resume to continue that run, or '
@@ -211,6 +227,7 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
     stage = metadata.get('init_from')
     elapsed_before = float(metadata.get('elapsed_seconds', 0.0))
     _truncate_metrics(metrics_path, agent.learner.iteration)
+    _truncate_episodes(episodes_path, agent.learner.iteration)
     log(f'resumed {checkpoint_path} at iteration {agent.learner.iteration}')
   agent.actor.update()
 
@@ -262,6 +279,11 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
                  samples=(iteration + 1) * per_iteration,
                  elapsed_seconds=elapsed_before + time.perf_counter() - started)
       metrics_log.write(row)
+      if result.get('end_reasons') or result.get('reward_terms'):
+        with open(episodes_path, 'a') as f:
+          f.write(json.dumps({'iteration': iteration + 1, 'samples': row['samples'],
+                              'end_reasons': result['end_reasons'],
+                              'reward_terms': result['reward_terms']}) + '\n')
       if bar:
         bar.set_results(result['episode_return'], result['episode_length'])
         bar.update((iteration + 1) * per_iteration, force=True)

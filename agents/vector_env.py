@@ -24,6 +24,7 @@ from typing import Callable, Optional, Sequence
 import dm_env
 import numpy as np
 
+from agents import episode_statistics
 from agents import observations
 
 EnvironmentFactory = Callable[..., dm_env.Environment]
@@ -58,6 +59,10 @@ class BatchedEnvironment(abc.ABC):
   @abc.abstractmethod
   def step(self, actions: np.ndarray) -> dm_env.TimeStep:
     """Steps every environment with its row of `actions` ([N, A])."""
+
+  def pop_statistics(self) -> episode_statistics.EpisodeStatistics:
+    """End reasons and reward terms of the steps since the last pop (none here)."""
+    return episode_statistics.EpisodeStatistics()
 
   def close(self) -> None:
     pass
@@ -114,6 +119,7 @@ class InProcessEnvironments(BatchedEnvironment):
     self.observation_size = observations.observation_size(
         self._envs[0].observation_spec())
     self.action_size = int(np.prod(self._envs[0].action_spec().shape))
+    self._statistics = episode_statistics.EpisodeStatistics()
 
   def reset_arrays(self, seeds):
     if len(seeds) != self.num_envs:
@@ -124,7 +130,14 @@ class InProcessEnvironments(BatchedEnvironment):
 
   def step_arrays(self, actions):
     actions = np.asarray(actions)
-    return _stack([env.step(a) for env, a in zip(self._envs, actions)])
+    timesteps = [env.step(a) for env, a in zip(self._envs, actions)]
+    for env, timestep in zip(self._envs, timesteps):
+      self._statistics.record(env, timestep)
+    return _stack(timesteps)
+
+  def pop_statistics(self):
+    statistics, self._statistics = self._statistics, episode_statistics.EpisodeStatistics()
+    return statistics
 
   def reset(self, seeds):
     return _as_timestep(self.reset_arrays(seeds))
@@ -152,6 +165,8 @@ def _worker(connection, factory, seeds):
         connection.send(('ok', envs.step_arrays(payload)))
       elif command == 'reset':
         connection.send(('ok', envs.reset_arrays(payload)))
+      elif command == 'statistics':
+        connection.send(('ok', envs.pop_statistics()))
       elif command == 'close':
         envs.close()
         connection.send(('ok', None))
@@ -228,6 +243,14 @@ class ParallelEnvironments(BatchedEnvironment):
     for connection, (start, stop) in zip(self._connections, self._blocks):
       connection.send(('step', actions[start:stop]))
     return _as_timestep(self._concatenate(self._receive_all()))
+
+  def pop_statistics(self):
+    for connection in self._connections:
+      connection.send(('statistics', None))
+    merged = episode_statistics.EpisodeStatistics()
+    for statistics in self._receive_all():
+      merged.merge(statistics)
+    return merged
 
   def close(self):
     for connection in self._connections:

@@ -67,3 +67,16 @@ def test_loop_reports_no_episode_when_none_ended():
   envs = vector_env.InProcessEnvironments(toy_envs.PointMass, [0])
   result = environment_loop.EnvironmentLoop(envs, FakeActor()).run(5, seeds=[0])
   assert result['episodes_ended'] == 0 and np.isnan(result['episode_return'])
+
+
+def test_loop_reports_how_episodes_ended_and_what_terms_paid():
+  envs = vector_env.InProcessEnvironments(toy_envs.TaskTelling, [0, 1])
+  result = environment_loop.EnvironmentLoop(envs, FakeActor()).run(4, seeds=[0, 1])
+  # FakeActor acts +1: both episodes end by the time limit after 3 steps.
+  assert result['episodes_ended'] == 2
+  assert result['end_reasons'] == {'time_limit': 2}
+  assert result['reward_terms'] == {'const': 1.0, 'step': 2.0}
+  # The plain toy environments tell nothing: empty, not missing.
+  plain = environment_loop.EnvironmentLoop(
+      vector_env.InProcessEnvironments(toy_envs.PointMass, [0]), FakeActor()).run(3, seeds=[0])
+  assert plain['end_reasons'] == {} and plain['reward_terms'] == {}

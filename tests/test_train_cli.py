@@ -1,5 +1,6 @@
 """`python -m agents.train`: argument errors, and a real run on `blind`."""
 
+import json
 import os
 import subprocess
 import sys
@@ -79,6 +80,16 @@ def test_trains_blind_end_to_end_and_resumes(tmp_path):
   assert metadata['task'] == 'blind' and metadata['samples'] == 256
   assert metadata['iterations'] == 2 and metadata['seed'] == 0
   assert metadata['mirror_loss']  # The world's mirror maps were found.
+  episodes_path = os.path.join(workdir, 'episodes.jsonl')
+  with open(episodes_path) as f:
+    lines = [json.loads(line) for line in f]
+  assert [line['iteration'] for line in lines] == [1, 2]
+  assert all(len(line['reward_terms']) == 14 for line in lines)
+  assert all(0 < sum(line['reward_terms'].values()) <= 1 for line in lines)
+  # A line written after the last checkpoint (a crash) is dropped on resume.
+  with open(episodes_path, 'a') as f:
+    f.write(json.dumps({'iteration': 3, 'samples': 384, 'end_reasons': {},
+                        'reward_terms': {}}) + '\n')
 
   controller = agents.load_controller(workdir)
   world = cassie_suite.load('blind', seed=1)
@@ -96,6 +107,10 @@ def test_trains_blind_end_to_end_and_resumes(tmp_path):
   assert resumed.returncode == 0, resumed.stderr[-3000:]
   metadata = checkpoint.read_metadata(os.path.join(workdir, 'checkpoint.npz'))
   assert metadata['iterations'] == 3
+  with open(episodes_path) as f:
+    lines = [json.loads(line) for line in f]
+  assert [line['iteration'] for line in lines] == [1, 2, 3]
+  assert lines[-1]['reward_terms']  # the resumed run's own line, not the stale one
 
 
 def test_task_overrides_are_read_as_json():

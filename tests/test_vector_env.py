@@ -68,7 +68,46 @@ class Broken(toy_envs.PointMass):
 
 def test_worker_error_is_raised_with_its_traceback():
   envs = vector_env.ParallelEnvironments(Broken, [0, 1], num_workers=1)
-  envs.reset([0, 1])
+  envs.reset(list(range(envs.num_envs)))
   with pytest.raises(RuntimeError, match='physics exploded'):
     envs.step(np.zeros((2, 2)))
   envs.close()
+
+
+def _statistics_after(envs, actions):
+  envs.reset(list(range(envs.num_envs)))
+  for a in actions:
+    envs.step(a)
+  return envs.pop_statistics().summary()
+
+
+@pytest.mark.parametrize('workers', [0, 2])
+def test_statistics_count_end_reasons_and_average_terms(workers):
+  # Env 0 acts -1 (its episodes end "fell"), env 1 acts +1. Seven steps:
+  # an episode (3 steps), the auto-reset slot, then 3 steps of a second.
+  actions = [np.array([[-1.0], [1.0]])] * 7
+  envs = vector_env.make_batched_environment(toy_envs.TaskTelling, [0, 1], workers)
+  try:
+    summary = _statistics_after(envs, actions)
+    assert summary['end_reasons'] == {'fell': 2, 'time_limit': 2}
+    # 12 transitions paying step = 1, 2, 3 in turn: mean 2; const: mean 1.
+    assert summary['reward_terms'] == pytest.approx({'const': 1.0, 'step': 2.0})
+    # Popping empties: the auto-reset slot (no transition), then one step.
+    envs.step(actions[0])
+    envs.step(actions[0])
+    again = envs.pop_statistics().summary()
+    assert again['end_reasons'] == {} and again['reward_terms'] == pytest.approx(
+        {'const': 1.0, 'step': 1.0})
+  finally:
+    envs.close()
+
+
+def test_statistics_of_the_walking_task():
+  import cassie_suite  # pylint: disable=g-import-not-at-top
+  factory = functools.partial(cassie_suite.load, 'blind', time_limit=0.1)
+  envs = vector_env.InProcessEnvironments(factory, [0])
+  summary = _statistics_after(envs, [np.zeros((1, 10))] * 5)
+  # Standing offsets and zero actions: 5 steps up, ended by the time limit.
+  assert summary['end_reasons'] == {'time_limit': 1}
+  assert len(summary['reward_terms']) == 14
+  assert 0 < sum(summary['reward_terms'].values()) <= 1.0

@@ -117,6 +117,47 @@ class CueRecall(dm_env.Environment):
     return specs.Array((1,), np.float32, 'action')
 
 
+class TaskTelling(dm_env.Environment):
+  """Episodes of 3 steps whose `task` tells its reward terms and end reason.
+
+  Step k of an episode (1, 2, 3) pays terms {"const": 1, "step": k}; the
+  episode ends on step 3 with end reason "fell" when the action is
+  negative, else "time_limit".
+  """
+
+  class _Task:
+    reward_terms = {}
+    end_reason = None
+
+  def __init__(self, seed=0):
+    self.random_state = np.random.RandomState(seed)
+    self.task = self._Task()
+    self._t = 0
+    self._done = True
+
+  def reset(self):
+    self._t, self._done = 0, False
+    self.task.reward_terms, self.task.end_reason = {}, None
+    return dm_env.restart(np.zeros(1, np.float32))
+
+  def step(self, action):
+    if self._done:
+      return self.reset()
+    self._t += 1
+    self.task.reward_terms = {"const": 1.0, "step": float(self._t)}
+    if self._t == 3:
+      self._done = True
+      self.task.end_reason = "fell" if float(np.asarray(action).ravel()[0]) < 0 else "time_limit"
+      return dm_env.termination(1.0 + self._t, np.zeros(1, np.float32))
+    return dm_env.transition(1.0 + self._t, np.zeros(1, np.float32))
+
+  def observation_spec(self):
+    return specs.Array((1,), np.float32, 'x')
+
+  def action_spec(self):
+    return specs.Array((1,), np.float32, 'action')
+
+
 def tiny_config(**overrides):
   """A PPOConfig small enough to compile and train in seconds on CPU."""
   # pylint: disable=g-import-not-at-top

@@ -22,7 +22,8 @@ ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty",
               "min_reward", "start", "command_ranges", "max_swing_force",
-              "assistance", "deadbands", "reward_kernels")
+              "assistance", "deadbands", "reward_kernels",
+              "velocity_window")
 # Episodes on a test apparatus: long enough to walk the 3-3.5 m approach,
 # cross a 1.5 m obstacle and the 1 m beyond it at 0.8 m/s (about 7.5 s).
 APPARATUS_EPISODE_SECONDS = 10.0
@@ -54,6 +55,7 @@ def _check_overrides(name, overrides):
   walking.check_max_swing_force(overrides.get("max_swing_force"))
   rewards.Deadbands.from_dict(overrides.get("deadbands"))
   rewards.with_kernels(overrides.get("reward_kernels"))
+  walking.check_velocity_window(overrides.get("velocity_window"))
   min_reward = overrides.get("min_reward")
   if min_reward is not None and not (isinstance(min_reward, (int, float)) and 0 <= min_reward < 1):
     raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")
@@ -61,7 +63,8 @@ def _check_overrides(name, overrides):
 
 def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, visual=False,
                  min_reward=None, start=None, command_ranges=None, max_swing_force=None,
-                 assistance=None, deadbands=None, reward_kernels=None):
+                 assistance=None, deadbands=None, reward_kernels=None,
+                 velocity_window=None):
   if time_limit is None:
     time_limit = (APPARATUS_EPISODE_SECONDS if terrain in arenas.APPARATUS
                   else walking.TRAINING_EPISODE_STEPS * walking.CONTROL_TIMESTEP)
@@ -71,7 +74,7 @@ def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, v
       difficulty=difficulty, visual_actions=visual, height_map=visual, min_reward=min_reward,
       start=start, command_ranges=commands.CommandRanges.from_dict(command_ranges or {}),
       max_swing_force=max_swing_force, assistance=assistance, deadbands=deadbands,
-      reward_kernels=reward_kernels)
+      reward_kernels=reward_kernels, velocity_window=velocity_window)
   return environment.Environment(task, random_state=seed)
 
 
@@ -92,8 +95,9 @@ def load(name, **overrides):
   training; default off); deadbands, a dict {"velocity": m/s,
   "orientation": quaternion distance} of reward dead bands (default the
   framework's 0.05 and 0.005); reward_kernels, {term: {"weight": w,
-  "scale": s}} changing some reward terms (`rewards.with_kernels`).
-  `blind` and any task
+  "scale": s}} changing some reward terms (`rewards.with_kernels`); velocity_window
+  (seconds: the velocity terms see a moving average of the pelvis velocity;
+  default off, the framework's per-step velocity). `blind` and any task
   given a terrain return a composer.Environment; a visual regimen without a
   terrain returns a `RegimenEnvironment` drawing each episode's terrain.
   """
@@ -105,7 +109,8 @@ def load(name, **overrides):
                 start=overrides.get("start"), command_ranges=overrides.get("command_ranges"),
                 max_swing_force=overrides.get("max_swing_force"),
                 assistance=overrides.get("assistance"), deadbands=overrides.get("deadbands"),
-                reward_kernels=overrides.get("reward_kernels"))
+                reward_kernels=overrides.get("reward_kernels"),
+                velocity_window=overrides.get("velocity_window"))
   if not visual or "terrain" in overrides:
     default_difficulty = 0.0 if not visual else regimens.DIFFICULTY_RANGE
     terrain = overrides.get("terrain", "flat")
@@ -124,5 +129,6 @@ def load(name, **overrides):
                         difficulty=difficulty, visual=True, min_reward=kwargs["min_reward"],
                         start=kwargs["start"], command_ranges=kwargs["command_ranges"],
                         max_swing_force=kwargs["max_swing_force"], assistance=kwargs["assistance"],
-                        deadbands=kwargs["deadbands"], reward_kernels=kwargs["reward_kernels"])
+                        deadbands=kwargs["deadbands"], reward_kernels=kwargs["reward_kernels"],
+                        velocity_window=kwargs["velocity_window"])
   return regimen_environment.RegimenEnvironment(regimen, make, seed=seed)

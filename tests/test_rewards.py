@@ -114,3 +114,9 @@ def test_with_kernels_changes_only_the_named_terms():
     rewards.with_kernels({"x_vel": {"kernel": 1}})
   with pytest.raises(ValueError, match="scale must be a number >= 0"):
     rewards.with_kernels({"x_vel": {"scale": float("nan")}})
+
+
+def test_velocity_terms_use_the_tracked_velocity_when_given():
+  s = state(pelvis_velocity=np.array([0.9, 0.3, 0]), tracked_velocity=np.array([0.1, -0.2, 0]))
+  assert rewards.x_velocity(s) == pytest.approx(0.1)
+  assert rewards.y_velocity(s) == pytest.approx(0.2)

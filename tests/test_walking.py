@@ -71,6 +71,27 @@ def test_reward_kernels_and_deadbands_reach_the_task_reward():
     assert t1[name] == pytest.approx(t0[name])
 
 
+def test_velocity_window_averages_the_velocity_the_terms_track():
+  # A window of two control steps: each step moves the average halfway to
+  # the pelvis velocity, from rest. The errors are then against the
+  # command turned to the (random) heading, with no dead band.
+  env = cassie_suite.load("blind", seed=0, command=(0.8, 0.0, 0.0), velocity_window=0.04,
+                          deadbands={"velocity": 0.0})
+  env.reset()
+  h = env.task.heading
+  target = 0.8 * np.array([np.cos(h), np.sin(h)])
+  average = np.zeros(3)
+  for _ in range(3):
+    env.step(np.zeros(10))
+    velocity = env.task.walker.pelvis_linear_velocity(env.physics)
+    average += 0.5 * (velocity - average)
+    assert env.task.reward_terms["x_vel"] == pytest.approx(0.1 * np.exp(-2 * abs(average[0] - target[0])))
+    assert env.task.reward_terms["y_vel"] == pytest.approx(0.1 * np.exp(-2 * abs(average[1] - target[1])))
+  assert np.abs(velocity - average).max() > 1e-4  # the average is not the velocity
+  with pytest.raises(ValueError, match="velocity_window"):
+    cassie_suite.load("blind", velocity_window=0.0)
+
+
 def test_seed_reproduces_an_episode():
   def episode(seed):
     env = cassie_suite.load("blind", seed=seed)

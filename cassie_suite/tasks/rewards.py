@@ -74,6 +74,9 @@ class StepState:
   previous_action: Optional[np.ndarray]  # None on an episode's first step
   torque: np.ndarray             # (10,) joint torques (N m)
   deadbands: Deadbands = FRAMEWORK_DEADBANDS
+  # What the x/y velocity terms compare with the command (world frame): the
+  # pelvis velocity itself (None, the framework) or its moving average.
+  tracked_velocity: Optional[np.ndarray] = None
 
 
 def quaternion_distance(q1, q2):
@@ -100,12 +103,16 @@ def _deadband(x, width):
   return 0.0 if x < width else x
 
 
+def _tracked(s):
+  return s.pelvis_velocity if s.tracked_velocity is None else s.tracked_velocity
+
+
 def x_velocity(s):
-  return _deadband(abs(s.pelvis_velocity[0] - target_velocity_world(s)[0]), s.deadbands.velocity)
+  return _deadband(abs(_tracked(s)[0] - target_velocity_world(s)[0]), s.deadbands.velocity)
 
 
 def y_velocity(s):
-  return _deadband(abs(s.pelvis_velocity[1] - target_velocity_world(s)[1]), s.deadbands.velocity)
+  return _deadband(abs(_tracked(s)[1] - target_velocity_world(s)[1]), s.deadbands.velocity)
 
 
 def base_orientation(s):

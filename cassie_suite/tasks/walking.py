@@ -45,6 +45,15 @@ def check_max_swing_force(force):
   return force
 
 
+def check_velocity_window(seconds):
+  """`seconds` if None or a number >= one control step, else ValueError."""
+  if seconds is not None and (isinstance(seconds, bool) or not isinstance(seconds, (int, float))
+                              or not np.isfinite(seconds) or seconds < CONTROL_TIMESTEP):
+    raise ValueError(f"velocity_window must be None or seconds >= {CONTROL_TIMESTEP}, "
+                     f"got {seconds!r}")
+  return None if seconds is None else float(seconds)
+
+
 def _difficulty_sampler(difficulty):
   """A number, a (low, high) uniform range, or a callable(random_state)."""
   if callable(difficulty):
@@ -65,7 +74,7 @@ class Walking(composer.Task):
                difficulty=0.0, visual_actions=False, start=None,
                command_ranges=commands_lib.CommandRanges(), min_reward=None,
                height_map=False, max_swing_force=None, assistance=None, deadbands=None,
-               reward_kernels=None):
+               reward_kernels=None, velocity_window=None):
     """Args:
       walker: a `Cassie`.
       arena: a `TerrainArena`.
@@ -99,6 +108,11 @@ class Walking(composer.Task):
       reward_kernels: None (the framework's weights and scales), or
         {term: {"weight": w, "scale": s}} changing some terms
         (`rewards.with_kernels`), a training choice.
+      velocity_window: None (the framework: the velocity terms see the
+        pelvis velocity of each step), or seconds: they see its exponential
+        moving average with this time constant (from rest at the episode's
+        start). The pelvis sways sideways within every step; averaged over
+        about a clock cycle (0.7 s) what is left is the drift.
     """
     self._walker = walker
     self._arena = arena
@@ -116,6 +130,7 @@ class Walking(composer.Task):
     self._assistance = assistance_lib.Assistance.from_spec(assistance)
     self._deadbands = rewards.Deadbands.from_dict(deadbands)
     self._reward_terms = rewards.with_kernels(reward_kernels)
+    self._velocity_window = check_velocity_window(velocity_window)
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=PHYSICS_TIMESTEP)
 
     walker.observables.robot_state.enabled = True
@@ -135,6 +150,7 @@ class Walking(composer.Task):
     self._previous_action = None
     self._action = np.zeros(10)
     self._heading = 0.0
+    self._velocity_average = np.zeros(3)
     self._fallen = False
     self._reward = 0.0
     self.reward_terms = {}
@@ -309,9 +325,15 @@ class Walking(composer.Task):
     s = cassie_lib.unpack_sensors(w.sensor_block(physics))
     foot_xy = s["foot_pos"][:, :2]
     ground = self._arena.height_at(foot_xy)
+    velocity = w.pelvis_linear_velocity(physics)
+    tracked = None
+    if self._velocity_window is not None:
+      self._velocity_average += (velocity - self._velocity_average) * (
+          CONTROL_TIMESTEP / self._velocity_window)
+      tracked = self._velocity_average.copy()
     return rewards.StepState(
         command=self._commands.command, heading=self._heading,
-        pelvis_velocity=w.pelvis_linear_velocity(physics),
+        pelvis_velocity=velocity, tracked_velocity=tracked,
         pelvis_quat=w.pelvis_quaternion(physics),
         pelvis_angvel=w.pelvis_angular_velocity(physics),
         pelvis_linacc=s["pelvis_linacc"],

@@ -50,7 +50,7 @@ def run_episode(controller, command, seconds, seed):
   heading0 = task.heading
   in_contact = np.ones(2, dtype=bool)  # the standing pose has both feet down
   touchdowns = np.zeros(2, dtype=int)
-  velocities, lateral, yaws = [], [], [_yaw(walker.pelvis_quaternion(env.physics))]
+  velocities, lateral, yaws = [], [], [walker.pelvis_yaw(env.physics)]
   steps = 0
   while not ts.last():
     ts = env.step(controller.act(ts))
@@ -61,7 +61,7 @@ def run_episode(controller, command, seconds, seed):
     velocities.append((np.cos(h) * v[0] + np.sin(h) * v[1], -np.sin(h) * v[0] + np.cos(h) * v[1]))
     d = walker.pelvis_position(physics)[:2] - start
     lateral.append(-np.sin(heading0) * d[0] + np.cos(heading0) * d[1])
-    yaws.append(_yaw(walker.pelvis_quaternion(physics)))
+    yaws.append(walker.pelvis_yaw(physics))
     force = np.linalg.norm(cassie_lib.unpack_sensors(walker.sensor_block(physics))["foot_force"], axis=1)
     landed = ~in_contact & (force > TOUCHDOWN_N)
     touchdowns += landed
@@ -79,11 +79,6 @@ def run_episode(controller, command, seconds, seed):
       "lateral_drift": float(np.abs(lateral).max()) if command[2] == 0 else None,
       "touchdowns_per_cycle": float(touchdowns.mean() / cycles) if cycles > 0 else 0.0,
   }
-
-
-def _yaw(quat):
-  w, x, y, z = quat
-  return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
 def summarise(episodes):

@@ -62,9 +62,15 @@ def _truncate_episodes(path: str, iterations: int) -> None:
   """Drops lines past the checkpoint, as `_truncate_metrics` does for rows."""
   if not os.path.exists(path):
     return
+  lines = []
   with open(path) as f:
-    lines = [line for line in f if line.strip()
-             and json.loads(line)['iteration'] <= iterations]
+    for line in f:
+      try:
+        kept = json.loads(line)['iteration'] <= iterations
+      except (json.JSONDecodeError, KeyError, TypeError):
+        kept = False  # a line torn by a crash mid-write
+      if kept:
+        lines.append(line if line.endswith('\n') else line + '\n')
   with open(path + '.tmp', 'w') as f:
     f.writelines(lines)
   os.replace(path + '.tmp', path)

@@ -87,9 +87,11 @@ def test_trains_blind_end_to_end_and_resumes(tmp_path):
   assert all(len(line['reward_terms']) == 14 for line in lines)
   assert all(0 < sum(line['reward_terms'].values()) <= 1 for line in lines)
   # A line written after the last checkpoint (a crash) is dropped on resume.
+  # So is a line torn by a crash mid-write.
   with open(episodes_path, 'a') as f:
     f.write(json.dumps({'iteration': 3, 'samples': 384, 'end_reasons': {},
                         'reward_terms': {}}) + '\n')
+    f.write('{"iteration": 4, "samp')
 
   controller = agents.load_controller(workdir)
   world = cassie_suite.load('blind', seed=1)

@@ -188,3 +188,10 @@ def test_max_swing_force_ends_a_standing_episode_at_the_first_full_swing():
     assert env.task.end_reason != "swing_load"
   with pytest.raises(ValueError, match="max_swing_force"):
     cassie_suite.load("blind", max_swing_force=-5)
+
+
+def test_pelvis_yaw_is_the_start_heading():
+  env = cassie_suite.load("blind", seed=3)
+  for _ in range(3):
+    env.reset()
+    assert env.task.walker.pelvis_yaw(env.physics) == pytest.approx(env.task.heading, abs=1e-9)

@@ -15,6 +15,14 @@ HIP_ROLL_YAW = np.array([0, 1, 5, 6])  # motor indices of hip roll and yaw, both
 FORCE_SCALE = 75.0   # N: foot force is measured in units of 75 N
 
 
+def _non_negative(value, what):
+  """`value` as a float if it is a finite number >= 0, else ValueError naming `what`."""
+  if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+      np.isfinite(value) and value >= 0):
+    raise ValueError(f"{what} must be a number >= 0, got {value!r}")
+  return float(value)
+
+
 @dataclasses.dataclass(frozen=True)
 class Deadbands:
   """Errors below these cost nothing; the defaults are the framework's.
@@ -28,11 +36,7 @@ class Deadbands:
 
   def __post_init__(self):
     for name in ("velocity", "orientation"):
-      value = getattr(self, name)
-      if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-          np.isfinite(value) and value >= 0):
-        raise ValueError(f"deadband {name} must be a number >= 0, got {value!r}")
-      object.__setattr__(self, name, float(value))
+      object.__setattr__(self, name, _non_negative(getattr(self, name), f"deadband {name}"))
 
   @classmethod
   def from_dict(cls, spec):
@@ -221,11 +225,9 @@ def with_kernels(spec, terms=TERMS):
     if not isinstance(change, dict) or set(change) - {"weight", "scale"}:
       raise ValueError(f"reward term {term.name!r}: give a dict with 'weight' and/or 'scale', "
                        f"got {change!r}")
-    for key, value in change.items():
-      if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-          np.isfinite(value) and value >= 0):
-        raise ValueError(f"reward term {term.name!r}: {key} must be a number >= 0, got {value!r}")
-    changed.append(dataclasses.replace(term, **{k: float(v) for k, v in change.items()}))
+    changed.append(dataclasses.replace(term, **{
+        key: _non_negative(value, f"reward term {term.name!r}: {key}")
+        for key, value in change.items()}))
   return tuple(changed)
 
 

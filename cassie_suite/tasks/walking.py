@@ -229,8 +229,7 @@ class Walking(composer.Task):
 
   def _height_map(self, physics):
     pelvis = self._walker.pelvis_position(physics)
-    w, x, y, z = self._walker.pelvis_quaternion(physics)
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    yaw = self._walker.pelvis_yaw(physics)
     return height_map_lib.height_map(self._arena, pelvis[:2], yaw, pelvis[2]).ravel()
 
   def mirror_maps(self):

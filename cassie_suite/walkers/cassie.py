@@ -178,6 +178,12 @@ class Cassie(composer.Entity):
     b = self.indices["base_q"]
     return physics.data.qpos[b + 3:b + 7].copy()
 
+  def pelvis_yaw(self, physics):
+    """The pelvis heading (rad, in (-pi, pi]): the yaw of its orientation."""
+    b = self.indices["base_q"]
+    w, x, y, z = physics.data.qpos[b + 3:b + 7]
+    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
   def pelvis_linear_velocity(self, physics):
     """World-frame linear velocity of the pelvis (m/s)."""
     b = self.indices["base_v"]

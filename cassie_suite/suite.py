@@ -61,20 +61,21 @@ def _check_overrides(name, overrides):
     raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")
 
 
+# Overrides handed to `walking.Walking` as they are (defaults: Walking's).
+_TASK_OPTIONS = ("min_reward", "start", "max_swing_force", "assistance", "deadbands",
+                 "reward_kernels", "velocity_window")
+
+
 def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, visual=False,
-                 min_reward=None, start=None, command_ranges=None, max_swing_force=None,
-                 assistance=None, deadbands=None, reward_kernels=None,
-                 velocity_window=None):
+                 command_ranges=None, **task_options):
   if time_limit is None:
     time_limit = (APPARATUS_EPISODE_SECONDS if terrain in arenas.APPARATUS
                   else walking.TRAINING_EPISODE_STEPS * walking.CONTROL_TIMESTEP)
   task = walking.Walking(
       walker=cassie.Cassie(), arena=arenas.make(terrain), command=command,
       time_limit_steps=int(round(time_limit / walking.CONTROL_TIMESTEP)),
-      difficulty=difficulty, visual_actions=visual, height_map=visual, min_reward=min_reward,
-      start=start, command_ranges=commands.CommandRanges.from_dict(command_ranges or {}),
-      max_swing_force=max_swing_force, assistance=assistance, deadbands=deadbands,
-      reward_kernels=reward_kernels, velocity_window=velocity_window)
+      difficulty=difficulty, visual_actions=visual, height_map=visual,
+      command_ranges=commands.CommandRanges.from_dict(command_ranges or {}), **task_options)
   return environment.Environment(task, random_state=seed)
 
 
@@ -105,12 +106,8 @@ def load(name, **overrides):
   seed = overrides.get("random_state", overrides.get("seed"))
   visual = name != "blind"
   kwargs = dict(command=overrides.get("command"), time_limit=overrides.get("time_limit"),
-                visual=visual, min_reward=overrides.get("min_reward"),
-                start=overrides.get("start"), command_ranges=overrides.get("command_ranges"),
-                max_swing_force=overrides.get("max_swing_force"),
-                assistance=overrides.get("assistance"), deadbands=overrides.get("deadbands"),
-                reward_kernels=overrides.get("reward_kernels"),
-                velocity_window=overrides.get("velocity_window"))
+                visual=visual, command_ranges=overrides.get("command_ranges"),
+                **{k: overrides[k] for k in _TASK_OPTIONS if k in overrides})
   if not visual or "terrain" in overrides:
     default_difficulty = 0.0 if not visual else regimens.DIFFICULTY_RANGE
     terrain = overrides.get("terrain", "flat")
@@ -125,10 +122,6 @@ def load(name, **overrides):
 
   def make(terrain, terrain_seed):
     command = kwargs["command"] if kwargs["command"] is not None else regimen.command_for(terrain)
-    return _walking_env(terrain, terrain_seed, command=command, time_limit=kwargs["time_limit"],
-                        difficulty=difficulty, visual=True, min_reward=kwargs["min_reward"],
-                        start=kwargs["start"], command_ranges=kwargs["command_ranges"],
-                        max_swing_force=kwargs["max_swing_force"], assistance=kwargs["assistance"],
-                        deadbands=kwargs["deadbands"], reward_kernels=kwargs["reward_kernels"],
-                        velocity_window=kwargs["velocity_window"])
+    return _walking_env(terrain, terrain_seed, **dict(kwargs, command=command,
+                                                      difficulty=difficulty))
   return regimen_environment.RegimenEnvironment(regimen, make, seed=seed)

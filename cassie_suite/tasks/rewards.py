@@ -52,9 +52,6 @@ class Deadbands:
       raise ValueError(f"unknown deadband key(s) {unknown}; allowed: ['orientation', 'velocity']")
     return cls(**spec)
 
-  def to_dict(self):
-    return {"velocity": self.velocity, "orientation": self.orientation}
-
 
 FRAMEWORK_DEADBANDS = Deadbands()
 

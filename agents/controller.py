@@ -42,6 +42,12 @@ class Controller:
     self._step = jax.jit(self._policy_step, static_argnames='deterministic')
     self.reset()
 
+  @property
+  def task_options(self) -> dict:
+    """The task options it must be run with (`cassie_suite.INTERFACE_OPTIONS`
+    among those it was trained with), e.g. {'stand_gait': True}."""
+    return task_options_of(self.metadata)
+
   def _policy_step(self, params, observation, first, state, key,
                    deterministic):
     obs = normalization.normalize(observation, self._normalizer,
@@ -84,6 +90,13 @@ class Controller:
         self._params, jnp.asarray(observation), jnp.asarray(first),
         self._state, key, deterministic=self.deterministic)
     return np.asarray(action, np.float64)
+
+
+def task_options_of(metadata: dict) -> dict:
+  """The interface options among a checkpoint's recorded task overrides."""
+  import cassie_suite  # pylint: disable=import-outside-toplevel
+  overrides = metadata.get('task_overrides') or {}
+  return {k: overrides[k] for k in cassie_suite.INTERFACE_OPTIONS if k in overrides}
 
 
 def resolve_checkpoint_path(path: str) -> str:
@@ -154,12 +167,21 @@ def load_controller(path: str, deterministic: bool = True, seed: int = 0,
   composition of its frozen blind controller and the residual instead
   (`agents.residual.ResidualController`, the same interface); `blind` then
   says where the blind checkpoint is, if not at the path its metadata
-  records.
+  records. A controller directory with a standing skill (`agents/standing.py`:
+  DIR/standing.json) gives a `StandWalkController`.
   """
   policy = load_policy(path)
   controller = Controller(policy.networks, policy.params, policy.normalizer,
                           policy.config, policy.metadata, deterministic, seed)
-  if 'blind' not in policy.metadata:
-    return controller
-  from agents import residual  # pylint: disable=g-import-not-at-top
-  return residual.compose_controller(controller, policy.path, blind)
+  if 'blind' in policy.metadata:
+    from agents import residual  # pylint: disable=g-import-not-at-top
+    return residual.compose_controller(controller, policy.path, blind)
+  if os.path.isdir(path):
+    from agents import standing  # pylint: disable=g-import-not-at-top
+    manifest = standing.read_manifest(path)
+    if manifest is not None:
+      stand = load_policy(manifest['path'])
+      return standing.StandWalkController(
+          controller, Controller(stand.networks, stand.params, stand.normalizer, stand.config,
+                                 stand.metadata, deterministic, seed), manifest)
+  return controller

@@ -42,7 +42,8 @@ FORWARD_BINS = ((-0.5, 0.0), (0.0, 0.5), (0.5, 1.0), (1.0, 1.5))
 
 def run_episode(controller, command, seconds, seed):
   """Runs one deterministic episode; returns its walking figures."""
-  env = cassie_suite.load("blind", command=command, time_limit=seconds, seed=seed)
+  env = cassie_suite.load("blind", command=command, time_limit=seconds, seed=seed,
+                          **getattr(controller, "task_options", {}))
   ts = env.reset()
   controller.reset()
   task, walker = env.task, env.task.walker

@@ -234,6 +234,10 @@ class ResidualController:
   def deterministic(self) -> bool:
     return self.residual.deterministic
 
+  @property
+  def task_options(self) -> dict:
+    return {**self.blind.task_options, **self.residual.task_options}
+
   def reset(self) -> None:
     self.blind.reset()
     self.residual.reset()

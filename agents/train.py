@@ -152,7 +152,11 @@ def make_parser() -> argparse.ArgumentParser:
                       help='start a new run from this checkpoint\'s network '
                            'parameters and observation statistics (a '
                            'curriculum stage; file or run directory); the '
-                           'config is the source\'s, --set changes fields')
+                           'config is the source\'s, --set changes fields; '
+                           'Adam\'s moment estimates come along too')
+  parser.add_argument('--fresh-optimizer', action='store_true',
+                      help='with --init-from: start Adam afresh (its first '
+                           'updates are full-size sign steps)')
   parser.add_argument('--checkpoint-minutes', type=float, default=5.0,
                       help='minutes between checkpoints (default 5)')
   parser.add_argument('--eval-episodes', type=_non_negative_int, default=3,
@@ -186,6 +190,9 @@ def main(argv=None) -> int:
     cassie_suite.load(args.task, **overrides).close()  # bad overrides fail here, clearly
   except ValueError as error:
     parser.error(str(error))
+  if args.fresh_optimizer and not args.init_from:
+    parser.error('--fresh-optimizer goes with --init-from (a resumed run '
+                 'keeps its optimiser; a first stage has a fresh one)')
   try:
     if args.resume:
       if overrides.get('assistance') is not None:
@@ -225,7 +232,8 @@ def main(argv=None) -> int:
         num_workers=args.num_workers,
         checkpoint_interval_seconds=60.0 * args.checkpoint_minutes,
         eval_episodes=args.eval_episodes, show_progress=not args.no_progress,
-        task_overrides=overrides, blind=blind, init_from=args.init_from)
+        task_overrides=overrides, blind=blind, init_from=args.init_from,
+        fresh_optimizer=args.fresh_optimizer)
   except (FileExistsError, FileNotFoundError,
           checkpoint.CheckpointError) as error:
     print(f'error: {error}', file=sys.stderr)

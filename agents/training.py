@@ -77,10 +77,18 @@ def _truncate_episodes(path: str, iterations: int) -> None:
 
 
 def warm_start(learner, path: str, observation_size: int, action_size: int,
-               blind_sha256: Optional[str] = None) -> dict:
+               blind_sha256: Optional[str] = None,
+               keep_optimizer: bool = True) -> dict:
   """Starts `learner` from another run's network parameters and observation
-  statistics (a curriculum stage); its optimiser state and iteration count
-  start afresh. Returns the record kept in this run's checkpoints.
+  statistics (a curriculum stage); its iteration count starts afresh.
+  Returns the record kept in this run's checkpoints.
+
+  With `keep_optimizer` Adam's moment estimates come along too. A fresh
+  Adam's first updates are sign steps of the full learning rate on every
+  weight (its second-moment estimate is one gradient squared), and on a
+  trained gait at a small exploration std they broke it within a few
+  iterations (BUILD_NOTES, stage 20). The learning rate itself is the
+  config's, not the source's.
   """
   path = controller_lib.resolve_checkpoint_path(path)
   flat, metadata = checkpoint.load(path, expect={
@@ -92,6 +100,8 @@ def warm_start(learner, path: str, observation_size: int, action_size: int,
         f'uses {blind_sha256}')
   template = learner.save()
   wanted = {'params': template['params'], 'normalizer': template['normalizer']}
+  if keep_optimizer:
+    wanted['opt_state'] = template['opt_state']
   prefixes = tuple(name + '/' for name in wanted)
   try:
     copied = checkpoint.unflatten_like(
@@ -99,7 +109,9 @@ def warm_start(learner, path: str, observation_size: int, action_size: int,
         source=path)
   except checkpoint.CheckpointError as error:
     raise checkpoint.CheckpointError(
-        f'--init-from: its network does not fit this run\'s ({error})') from None
+        f'--init-from: its network does not fit this run\'s ({error})'
+        + ('; a different optimiser can start fresh (--fresh-optimizer)'
+           if keep_optimizer else '')) from None
   learner.restore(dict(template, **copied))
   before = metadata.get('init_from') or {}
   return {'path': path, 'sha256': checkpoint.file_sha256(path),
@@ -107,6 +119,7 @@ def warm_start(learner, path: str, observation_size: int, action_size: int,
           'task_overrides': metadata.get('task_overrides'),
           'config': metadata.get('config'), 'seed': metadata.get('seed'),
           'samples': int(metadata.get('samples', 0)),
+          'optimizer': 'carried' if keep_optimizer else 'fresh',
           # Everything behind these parameters, earlier stages included.
           'total_samples': int(metadata.get('samples', 0))
                            + int(before.get('total_samples', 0))}
@@ -142,7 +155,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
           log: Callable[[str], None] = print,
           task_overrides: Optional[dict] = None,
           blind: Optional[str] = None,
-          init_from: Optional[str] = None) -> dict:
+          init_from: Optional[str] = None,
+          fresh_optimizer: bool = False) -> dict:
   """Runs (or resumes) training; returns the final evaluation summary.
 
   Args:
@@ -171,6 +185,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
       (`warm_start`): a curriculum stage with its own task overrides and
       config. Its record, with the samples behind it, is kept in this run's
       checkpoints. Not with `resume`.
+    fresh_optimizer: with `init_from`, start Adam afresh instead of
+      carrying the source's moment estimates over.
   """
   task_overrides = dict(task_overrides or {})
   config.validate()
@@ -212,7 +228,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   stage = None
   if init_from is not None:
     stage = warm_start(agent.learner, init_from, observation_size, action_size,
-                       frozen.sha256 if frozen else None)
+                       frozen.sha256 if frozen else None,
+                       keep_optimizer=not fresh_optimizer)
     log(f'started from {stage["path"]} ({stage["total_samples"]} samples '
         'behind it)')
   if resume:

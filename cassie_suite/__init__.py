@@ -7,6 +7,6 @@ import os
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
   os.environ["MUJOCO_GL"] = "disable"
 
-from cassie_suite.suite import ALL_TASKS, load  # pylint: disable=g-import-not-at-top
+from cassie_suite.suite import ALL_TASKS, INTERFACE_OPTIONS, load  # pylint: disable=g-import-not-at-top
 
-__all__ = ["ALL_TASKS", "load"]
+__all__ = ["ALL_TASKS", "INTERFACE_OPTIONS", "load"]

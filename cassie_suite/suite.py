@@ -20,10 +20,15 @@ from cassie_suite.walkers import cassie
 
 ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 
+# Overrides handed to `walking.Walking` as they are (defaults: Walking's).
+_TASK_OPTIONS = ("min_reward", "start", "max_swing_force", "assistance", "deadbands",
+                 "reward_kernels", "velocity_window", "stand_gait")
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty",
-              "min_reward", "start", "command_ranges", "max_swing_force",
-              "assistance", "deadbands", "reward_kernels",
-              "velocity_window")
+              "command_ranges") + _TASK_OPTIONS
+# Task options that change what a controller is told (its observation), not
+# only how it is trained: whoever runs a controller runs its task with them.
+INTERFACE_OPTIONS = ("stand_gait",)
+
 # Episodes on a test apparatus: long enough to walk the 3-3.5 m approach,
 # cross a 1.5 m obstacle and the 1 m beyond it at 0.8 m/s (about 7.5 s).
 APPARATUS_EPISODE_SECONDS = 10.0
@@ -56,14 +61,11 @@ def _check_overrides(name, overrides):
   rewards.Deadbands.from_dict(overrides.get("deadbands"))
   rewards.with_kernels(overrides.get("reward_kernels"))
   walking.check_velocity_window(overrides.get("velocity_window"))
+  walking.check_stand_gait(overrides.get("stand_gait", False))
   min_reward = overrides.get("min_reward")
   if min_reward is not None and not (isinstance(min_reward, (int, float)) and 0 <= min_reward < 1):
     raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")
 
-
-# Overrides handed to `walking.Walking` as they are (defaults: Walking's).
-_TASK_OPTIONS = ("min_reward", "start", "max_swing_force", "assistance", "deadbands",
-                 "reward_kernels", "velocity_window")
 
 
 def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, visual=False,
@@ -98,7 +100,9 @@ def load(name, **overrides):
   framework's 0.05 and 0.005); reward_kernels, {term: {"weight": w,
   "scale": s}} changing some reward terms (`rewards.with_kernels`); velocity_window
   (seconds: the velocity terms see a moving average of the pelvis velocity;
-  default off, the framework's per-step velocity). `blind` and any task
+  default off, the framework's per-step velocity); stand_gait (True: a
+  zero command switches the clock to the standing gait, both feet in
+  stance; default off, the framework's clock always walks). `blind` and any task
   given a terrain return a composer.Environment; a visual regimen without a
   terrain returns a `RegimenEnvironment` drawing each episode's terrain.
   """

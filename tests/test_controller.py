@@ -83,3 +83,16 @@ def test_wrong_environment_is_refused(workdir):
 def test_missing_checkpoint_is_a_clear_error(tmp_path):
   with pytest.raises(checkpoint.CheckpointError, match='no checkpoint file'):
     agents.load_controller(str(tmp_path))
+
+
+def test_task_options_are_the_interface_options_it_was_trained_with():
+  from agents import controller as controller_lib
+  metadata = {'task_overrides': {'stand_gait': True, 'min_reward': 0.4,
+                                 'velocity_window': 0.7}}
+  assert controller_lib.task_options_of(metadata) == {'stand_gait': True}
+  assert controller_lib.task_options_of({'task_overrides': {'min_reward': 0.4}}) == {}
+  assert controller_lib.task_options_of({}) == {}
+
+
+def test_a_trained_controller_reports_its_task_options(workdir):
+  assert agents.load_controller(str(workdir)).task_options == {}

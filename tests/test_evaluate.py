@@ -76,3 +76,26 @@ def test_turn_rate_is_measured_from_the_pelvis_yaw(monkeypatch):
   episode = evaluate.run_episode(Zero(), evaluate.TEST_COMMAND, 0.2, seed=0)
   assert episode["steps"] == 10
   assert abs(episode["turn_rate"] - 0.5) < 0.05
+
+
+class GaitRecorder(Zero):
+  """Records the gait it is shown; asks for the standing gait like a trained
+  controller whose checkpoint recorded stand_gait."""
+  task_options = {"stand_gait": True}
+
+  def __init__(self):
+    self.gaits = []
+
+  def act(self, timestep):
+    self.gaits.append(np.array(timestep.observation["gait"]))
+    return np.zeros(10)
+
+
+def test_episodes_run_with_the_controllers_task_options():
+  recorder = GaitRecorder()
+  evaluate.run_episode(recorder, (0.0, 0.0, 0.0), 0.2, seed=0)
+  np.testing.assert_allclose(recorder.gaits, [[0.0, 0.0, 0.0, 0.5]] * 10)
+  plain = GaitRecorder()
+  plain.task_options = {}
+  evaluate.run_episode(plain, (0.0, 0.0, 0.0), 0.2, seed=0)
+  np.testing.assert_allclose(plain.gaits, [[0.5, 0.5, 0.0, 0.5]] * 10)

@@ -124,6 +124,38 @@ def test_task_overrides_are_read_as_json():
     train_cli.task_overrides_from(["min_reward"])
 
 
+def _adam_count(path):
+  state, _ = checkpoint.load(path)
+  counts = [v for k, v in state.items() if k.startswith('opt_state/') and k.endswith('/count')]
+  assert counts
+  return int(counts[0])
+
+
+def test_init_from_carries_adams_moments_unless_told_not_to(tmp_path):
+  base = ['--task', 'blind', '--num-workers', '0', '--eval-episodes', '0',
+          '--no-progress', '--samples', '128'] + TINY
+  first = str(tmp_path / 'first')
+  assert train.main(base + ['--workdir', first]) == 0
+  # Learning rate 0: the policy stays put, so every stage applies all of its
+  # minibatch updates and the counts add up exactly.
+  frozen = ['--set', 'learning_rate=0', '--set', 'critic_learning_rate=0']
+  carried, fresh = str(tmp_path / 'carried'), str(tmp_path / 'fresh')
+  assert train.main(base + frozen + ['--workdir', carried, '--init-from', first]) == 0
+  assert train.main(base + frozen + ['--workdir', fresh, '--init-from', first,
+                                     '--fresh-optimizer']) == 0
+  source = _adam_count(os.path.join(first, 'checkpoint.npz'))
+  own = _adam_count(os.path.join(fresh, 'checkpoint.npz'))
+  assert source > 0 and own > 0
+  assert _adam_count(os.path.join(carried, 'checkpoint.npz')) == source + own
+  assert checkpoint.read_metadata(os.path.join(carried, 'checkpoint.npz'))[
+      'init_from']['optimizer'] == 'carried'
+  assert checkpoint.read_metadata(os.path.join(fresh, 'checkpoint.npz'))[
+      'init_from']['optimizer'] == 'fresh'
+  import pytest as _pytest
+  with _pytest.raises(SystemExit):
+    train.main(base + ['--workdir', str(tmp_path / 'x'), '--fresh-optimizer'])
+
+
 def test_init_from_starts_a_curriculum_stage(tmp_path, capsys):
   first = str(tmp_path / 'first')
   base = ['--task', 'blind', '--num-workers', '0', '--eval-episodes', '0',

@@ -92,6 +92,40 @@ def test_velocity_window_averages_the_velocity_the_terms_track():
     cassie_suite.load("blind", velocity_window=0.0)
 
 
+def test_stand_gait_switches_the_clock_with_the_command():
+  # Commands redrawn every 20 steps, half of them stand: both kinds show up.
+  ranges = {"forward": [0.8, 0.8], "lateral": [0, 0], "turn": [0, 0],
+            "modes": {"stand": 0.5, "walk": 0.5}, "resample_steps": [20, 21]}
+  env = cassie_suite.load("blind", seed=3, stand_gait=True, command_ranges=ranges)
+  ts = env.reset()
+  seen = set()
+  hold = np.zeros(10)
+  for _ in range(60):
+    standing = not np.any(ts.observation["command"])
+    seen.add(standing)
+    gait = ts.observation["gait"]
+    if standing:
+      np.testing.assert_allclose(gait, [0.0, 0.0, 0.0, 0.5])
+      assert env.task.clock.standing
+      # No swing: the planted feet cost nothing in the height terms.
+      assert env.task.clock.swing_weights(0.2) == [0.0, 0.0]
+    else:
+      np.testing.assert_allclose(gait, [0.5, 0.5, 0.0, 0.5])
+    ts = env.step(hold)
+    if standing and not ts.first():
+      terms = env.task.reward_terms
+      assert terms["l_foot_cost_pos"] == pytest.approx(0.1)
+      assert terms["r_foot_cost_pos"] == pytest.approx(0.1)
+    if ts.last():  # zero offsets fall after about 40 steps
+      ts = env.reset()
+  assert seen == {True, False}
+  # Off (the framework), a zero command keeps the walking gait.
+  env = cassie_suite.load("blind", seed=3, command=(0.0, 0.0, 0.0))
+  np.testing.assert_allclose(env.reset().observation["gait"], [0.5, 0.5, 0.0, 0.5])
+  with pytest.raises(ValueError, match="stand_gait"):
+    cassie_suite.load("blind", stand_gait="yes")
+
+
 def test_seed_reproduces_an_episode():
   def episode(seed):
     env = cassie_suite.load("blind", seed=seed)

@@ -1,6 +1,7 @@
 """Copies a training run into controllers/NAME as a shipped controller.
 
   python tools/ship_controller.py runs/blind controllers/blind
+  python tools/ship_controller.py --standing runs/blind controllers/blind
 
 Writes checkpoint.npz (the run's latest), metrics.csv (the run's own rows up
 to that checkpoint) and metadata.json: task, task overrides, config, seed,
@@ -14,6 +15,10 @@ changes); lineage_metrics.csv holds all stages' rows with `total_samples`
 counted from the first, and learning_curve.png draws them with the stage
 boundaries. An evaluation.json of the checkpoint replaced is removed: run
 `python -m agents.evaluate controllers/NAME` for the new one.
+
+`--standing RUN` instead attaches RUN's checkpoint as the controller's
+standing skill (`agents/standing.py`); a walking policy shipped later keeps
+it. Either way, evaluate again.
 """
 import json
 import os
@@ -23,6 +28,7 @@ import sys
 from agents import checkpoint
 from agents import loggers
 from agents import plotting
+from agents import standing
 from agents import training
 
 STAGE_FIELDS = ("stage", "run", "total_samples")
@@ -160,7 +166,21 @@ def ship(run_dir, out_dir):
   return info
 
 
+def attach_standing(run_dir, out_dir):
+  manifest = standing.attach(out_dir, run_dir, description=(
+      "standing skill: acts from an episode's start while the command is zero"))
+  stale = os.path.join(out_dir, "evaluation.json")
+  if os.path.exists(stale):
+    os.remove(stale)
+  return manifest
+
+
 if __name__ == "__main__":
+  if len(sys.argv) == 4 and sys.argv[1] == "--standing":
+    manifest = attach_standing(*sys.argv[2:])
+    print(f"attached {manifest['source']} ({manifest['samples']} samples) as the standing skill "
+          f"of {sys.argv[3]}")
+    sys.exit(0)
   if len(sys.argv) != 3:
     sys.exit(__doc__)
   info = ship(*sys.argv[1:])

@@ -13,6 +13,9 @@ import numpy as np
 NOMINAL_CYCLE_TIME = 0.7  # s, the public framework's fixed cycle (about 2.86 steps/s).
 NOMINAL_SWING_RATIOS = (0.5, 0.5)
 NOMINAL_PERIOD_SHIFTS = (0.0, 0.5)  # alternating walk: the legs half a cycle apart.
+# Standing as a gait (periodic reward composition, Siekmann et al. 2021): no
+# swing at all, so every clock term asks for both feet planted and still.
+STANDING_SWING_RATIOS = (0.0, 0.0)
 
 
 @dataclasses.dataclass
@@ -29,6 +32,14 @@ class Clock:
   def reset(self, random_state):
     self.phase = float(random_state.uniform(0.0, 1.0))
     self.phase_offset = 0.0
+
+  def set_standing(self, standing):
+    """Switches between the standing gait (no swing) and the nominal walk."""
+    self.swing_ratios = np.array(STANDING_SWING_RATIOS if standing else NOMINAL_SWING_RATIOS)
+
+  @property
+  def standing(self):
+    return not np.any(self.swing_ratios)
 
   def advance(self, dt, speed=1.0):
     self.phase = (self.phase + speed * dt / self.cycle_time) % 1.0

@@ -54,6 +54,12 @@ def check_velocity_window(seconds):
   return None if seconds is None else float(seconds)
 
 
+def check_stand_gait(stand_gait):
+  if not isinstance(stand_gait, (bool, np.bool_)):
+    raise ValueError(f"stand_gait must be true or false, got {stand_gait!r}")
+  return bool(stand_gait)
+
+
 def _difficulty_sampler(difficulty):
   """A number, a (low, high) uniform range, or a callable(random_state)."""
   if callable(difficulty):
@@ -74,7 +80,7 @@ class Walking(composer.Task):
                difficulty=0.0, visual_actions=False, start=None,
                command_ranges=commands_lib.CommandRanges(), min_reward=None,
                height_map=False, max_swing_force=None, assistance=None, deadbands=None,
-               reward_kernels=None, velocity_window=None):
+               reward_kernels=None, velocity_window=None, stand_gait=False):
     """Args:
       walker: a `Cassie`.
       arena: a `TerrainArena`.
@@ -113,6 +119,13 @@ class Walking(composer.Task):
         moving average with this time constant (from rest at the episode's
         start). The pelvis sways sideways within every step; averaged over
         about a clock cycle (0.7 s) what is left is the drift.
+      stand_gait: False (the framework: the clock runs the walking gait
+        whatever the command, so a zero command asks for stepping in
+        place), or True: while the command is all zero the clock runs the
+        standing gait (swing ratios 0, both feet in stance), so the clock
+        reward asks the robot to stand still, and the gait observation
+        tells the policy so. Part of the controller's interface: a
+        controller trained with it is evaluated with it.
     """
     self._walker = walker
     self._arena = arena
@@ -131,6 +144,7 @@ class Walking(composer.Task):
     self._deadbands = rewards.Deadbands.from_dict(deadbands)
     self._reward_terms = rewards.with_kernels(reward_kernels)
     self._velocity_window = check_velocity_window(velocity_window)
+    self._stand_gait = check_stand_gait(stand_gait)
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=PHYSICS_TIMESTEP)
 
     walker.observables.robot_state.enabled = True
@@ -285,6 +299,7 @@ class Walking(composer.Task):
     self._walker.heading_reference = self._heading
     self._clock.reset(random_state)
     self._commands.reset(random_state)
+    self._set_gait()
 
   def before_step(self, physics, action, random_state):
     action = np.asarray(action, dtype=np.float64)
@@ -317,7 +332,12 @@ class Walking(composer.Task):
       self.end_reason = "time_limit"
     # The next step's command and heading reference.
     self._commands.step(self._step_count, random_state)
+    self._set_gait()
     self._walker.heading_reference = self._heading
+
+  def _set_gait(self):
+    if self._stand_gait:
+      self._clock.set_standing(not np.any(self._commands.command))
 
   def _step_state(self, physics):
     w = self._walker

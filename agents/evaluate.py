@@ -167,6 +167,9 @@ def main(argv=None):
   # Which checkpoint these figures are of.
   result["checkpoint_sha256"] = checkpoint.file_sha256(
       os.path.join(args.controller, agents.CHECKPOINT_NAME))
+  standing = (controller.metadata or {}).get("standing")
+  if standing:  # a standing skill ran the episodes that start on a zero command
+    result["standing_sha256"] = standing["sha256"]
   path = os.path.join(args.controller, "evaluation.json")
   tmp = path + ".tmp"
   with open(tmp, "w") as f:

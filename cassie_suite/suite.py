@@ -67,7 +67,6 @@ def _check_overrides(name, overrides):
     raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")
 
 
-
 def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, visual=False,
                  command_ranges=None, **task_options):
   if time_limit is None:

@@ -2,24 +2,15 @@
 import importlib.util
 import pathlib
 
-import numpy as np
 import pytest
+
+from test_evaluate import Zero  # holds the standing offsets: it falls in about a second
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location('selection_figures',
                                                ROOT / 'tools' / 'selection_figures.py')
 selection_figures = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(selection_figures)
-
-
-class Zero:
-  """Holds the standing offsets: not a stable stance, it falls in about a second."""
-
-  def reset(self):
-    pass
-
-  def act(self, timestep):
-    return np.zeros(10)
 
 
 def test_a_controller_that_falls_falls_in_every_condition():

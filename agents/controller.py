@@ -168,7 +168,8 @@ def load_controller(path: str, deterministic: bool = True, seed: int = 0,
   (`agents.residual.ResidualController`, the same interface); `blind` then
   says where the blind checkpoint is, if not at the path its metadata
   records. A controller directory with a standing skill (`agents/standing.py`:
-  DIR/standing.json) gives a `StandWalkController`.
+  DIR/standing.json) gives a `StandWalkController`; one with a heading hold
+  (`agents/heading_hold.py`: DIR/heading_hold.json) is wrapped in it.
   """
   policy = load_policy(path)
   controller = Controller(policy.networks, policy.params, policy.normalizer,
@@ -177,11 +178,15 @@ def load_controller(path: str, deterministic: bool = True, seed: int = 0,
     from agents import residual  # pylint: disable=g-import-not-at-top
     return residual.compose_controller(controller, policy.path, blind)
   if os.path.isdir(path):
+    from agents import heading_hold  # pylint: disable=g-import-not-at-top
     from agents import standing  # pylint: disable=g-import-not-at-top
     manifest = standing.read_manifest(path)
     if manifest is not None:
       stand = load_policy(manifest['path'])
-      return standing.StandWalkController(
+      controller = standing.StandWalkController(
           controller, Controller(stand.networks, stand.params, stand.normalizer, stand.config,
                                  stand.metadata, deterministic, seed), manifest)
+    gains = heading_hold.read_manifest(path)
+    if gains is not None:
+      controller = heading_hold.HeadingHoldController(controller, gains)
   return controller

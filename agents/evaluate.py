@@ -170,6 +170,9 @@ def main(argv=None):
   standing = (controller.metadata or {}).get("standing")
   if standing:  # a standing skill ran the episodes that start on a zero command
     result["standing_sha256"] = standing["sha256"]
+  hold = (controller.metadata or {}).get("heading_hold")
+  if hold:  # the gains of the feedback that kept straight episodes on their line
+    result["heading_hold"] = hold
   path = os.path.join(args.controller, "evaluation.json")
   tmp = path + ".tmp"
   with open(tmp, "w") as f:

@@ -19,7 +19,10 @@ skill, and the controller picks one per episode:
 
 Layout: DIR/standing.json {"checkpoint": "standing/checkpoint.npz",
 "sha256": ..., "source": ...} names the standing network's checkpoint,
-relative to DIR; `attach` writes both.
+relative to DIR; `attach` writes both. A walking policy shipped later that
+sees more (e.g. the pelvis velocity) gets a standing network widened to
+its observation by `fit_to_walker`, with zero weights on the new inputs, so
+it stands exactly as before.
 """
 
 import collections.abc
@@ -30,6 +33,8 @@ import shutil
 import numpy as np
 
 from agents import checkpoint
+from agents import controller as controller_lib
+from agents import new_inputs
 
 MANIFEST = 'standing.json'
 CHECKPOINT = os.path.join('standing', 'checkpoint.npz')
@@ -143,8 +148,38 @@ def attach(directory, source, description=''):
               'source': os.path.dirname(source), 'samples': int(metadata.get('samples', 0)),
               'task_overrides': metadata.get('task_overrides'),
               'description': description}
+  _write_manifest(directory, manifest)
+  return manifest
+
+
+def _write_manifest(directory, manifest):
   path = os.path.join(directory, MANIFEST)
   with open(path + '.tmp', 'w') as f:
     json.dump(manifest, f, indent=1)
   os.replace(path + '.tmp', path)
-  return manifest
+
+
+def fit_to_walker(directory, walker_metadata):
+  """Makes the standing network of `directory` take the walking policy's
+  observation (`new_inputs.widen_checkpoint`), if it does not already.
+
+  Returns the names of the inputs added ([] if none, or no standing skill).
+  Raises CheckpointError if the walking policy's observation lacks one of
+  the standing network's (nothing is changed then).
+  """
+  manifest = read_manifest(directory)
+  if manifest is None:
+    return []
+  path = manifest.pop('path')
+  layout = walker_metadata.get('observation_layout')
+  if checkpoint.read_metadata(path).get('observation_layout') == layout:
+    return []
+  added = new_inputs.widen_checkpoint(path, path + '.widened', layout,
+                                      controller_lib.task_options_of(walker_metadata))
+  before = manifest['sha256']
+  os.replace(path + '.widened', path)
+  manifest.update(sha256=checkpoint.file_sha256(path), widened_from={
+      'sha256': before, 'added_inputs': added + list(
+          (manifest.get('widened_from') or {}).get('added_inputs', []))})
+  _write_manifest(directory, manifest)
+  return added

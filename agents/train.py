@@ -166,6 +166,24 @@ def make_parser() -> argparse.ArgumentParser:
   return parser
 
 
+def with_interface_of(blind: str, overrides: dict) -> dict:
+  """`overrides` plus the blind controller's interface options.
+
+  A residual sees the task through its blind controller, which must be told
+  what it was trained on (e.g. `observe_velocity`); --env may repeat such
+  an option but not contradict it.
+  """
+  from agents import checkpoint  # pylint: disable=g-import-not-at-top
+  from agents import controller as controller_lib  # pylint: disable=g-import-not-at-top
+  options = controller_lib.task_options_of(checkpoint.read_metadata(
+      controller_lib.resolve_checkpoint_path(blind)))
+  for name, value in options.items():
+    if name in overrides and overrides[name] != value:
+      raise ValueError(f'--env {name}={overrides[name]!r}: the blind controller '
+                       f'{blind} was trained with {name}={value!r}')
+  return {**options, **overrides}
+
+
 def main(argv=None) -> int:
   parser = make_parser()
   args = parser.parse_args(argv)
@@ -224,6 +242,14 @@ def main(argv=None) -> int:
       config = config_from_overrides(args.set)
   except (ValueError, KeyError, checkpoint.CheckpointError) as error:
     parser.error(str(error))
+  if blind is not None:
+    try:
+      overrides = with_interface_of(blind, overrides)
+    except checkpoint.CheckpointError as error:  # e.g. no file there
+      print(f'error: {error}', file=sys.stderr)
+      return 2
+    except ValueError as error:
+      parser.error(str(error))
   seed = 0 if seed is None else seed
   try:
     training.train(

@@ -11,7 +11,7 @@ import json
 import math
 import os
 import time
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from agents import controller as controller_lib
 from agents import environment_loop
 from agents import loggers
 from agents import mirror as mirror_lib
+from agents import new_inputs
 from agents import observations
 from agents import plotting
 from agents import progress as progress_lib
@@ -78,7 +79,8 @@ def _truncate_episodes(path: str, iterations: int) -> None:
 
 def warm_start(learner, path: str, observation_size: int, action_size: int,
                blind_sha256: Optional[str] = None,
-               keep_optimizer: bool = True) -> dict:
+               keep_optimizer: bool = True,
+               layout: Optional[Sequence] = None) -> dict:
   """Starts `learner` from another run's network parameters and observation
   statistics (a curriculum stage); its iteration count starts afresh.
   Returns the record kept in this run's checkpoints.
@@ -89,10 +91,23 @@ def warm_start(learner, path: str, observation_size: int, action_size: int,
   trained gait at a small exploration std they broke it within a few
   iterations (BUILD_NOTES, stage 20). The learning rate itself is the
   config's, not the source's.
+
+  With `layout` (this run's observation, (name, size) pairs), the source's
+  observation may lack some of its names: those inputs start with zero
+  weights (`new_inputs`), so the stage starts as its source.
   """
   path = controller_lib.resolve_checkpoint_path(path)
-  flat, metadata = checkpoint.load(path, expect={
-      'observation_size': observation_size, 'action_size': action_size})
+  flat, metadata = checkpoint.load(path, expect={'action_size': action_size})
+  added = []
+  if metadata.get('observation_size') != observation_size:
+    source_layout = metadata.get('observation_layout')
+    if layout is None or not source_layout:
+      raise checkpoint.CheckpointError(
+          f'{path}: observation size {metadata.get("observation_size")}, '
+          f'this run\'s is {observation_size}')
+    added = new_inputs.added_names(source_layout, layout)
+    flat = new_inputs.widen(flat, checkpoint.flatten_tree(learner.save()),
+                            source_layout, layout, source=path)
   recorded = (metadata.get('blind') or {}).get('sha256')
   if recorded != blind_sha256:
     raise checkpoint.CheckpointError(
@@ -120,6 +135,7 @@ def warm_start(learner, path: str, observation_size: int, action_size: int,
           'config': metadata.get('config'), 'seed': metadata.get('seed'),
           'samples': int(metadata.get('samples', 0)),
           'optimizer': 'carried' if keep_optimizer else 'fresh',
+          **({'added_inputs': added} if added else {}),
           # Everything behind these parameters, earlier stages included.
           'total_samples': int(metadata.get('samples', 0))
                            + int(before.get('total_samples', 0))}
@@ -229,7 +245,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   if init_from is not None:
     stage = warm_start(agent.learner, init_from, observation_size, action_size,
                        frozen.sha256 if frozen else None,
-                       keep_optimizer=not fresh_optimizer)
+                       keep_optimizer=not fresh_optimizer,
+                       layout=list(layout.items()))
     log(f'started from {stage["path"]} ({stage["total_samples"]} samples '
         'behind it)')
   if resume:

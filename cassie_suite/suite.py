@@ -22,12 +22,12 @@ ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 
 # Overrides handed to `walking.Walking` as they are (defaults: Walking's).
 _TASK_OPTIONS = ("min_reward", "start", "max_swing_force", "assistance", "deadbands",
-                 "reward_kernels", "velocity_window", "stand_gait")
+                 "reward_kernels", "velocity_window", "stand_gait", "observe_velocity")
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty",
               "command_ranges") + _TASK_OPTIONS
 # Task options that change what a controller is told (its observation), not
 # only how it is trained: whoever runs a controller runs its task with them.
-INTERFACE_OPTIONS = ("stand_gait",)
+INTERFACE_OPTIONS = ("stand_gait", "observe_velocity")
 
 # Episodes on a test apparatus: long enough to walk the 3-3.5 m approach,
 # cross a 1.5 m obstacle and the 1 m beyond it at 0.8 m/s (about 7.5 s).
@@ -62,6 +62,7 @@ def _check_overrides(name, overrides):
   rewards.with_kernels(overrides.get("reward_kernels"))
   walking.check_velocity_window(overrides.get("velocity_window"))
   walking.check_stand_gait(overrides.get("stand_gait", False))
+  walking.check_observe_velocity(overrides.get("observe_velocity", False))
   min_reward = overrides.get("min_reward")
   if min_reward is not None and not (isinstance(min_reward, (int, float)) and 0 <= min_reward < 1):
     raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")

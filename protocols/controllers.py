@@ -113,3 +113,9 @@ def task_name(controller):
   task it was trained on (agents' checkpoint metadata 'task'), else 'blind'."""
   metadata = getattr(controller, "metadata", None) or {}
   return getattr(controller, "task_name", None) or metadata.get("task") or "blind"
+
+
+def task_options(controller):
+  """The task options the controller must be run with (e.g. an observation
+  it was trained to see: `cassie_suite.INTERFACE_OPTIONS`); {} if none."""
+  return dict(getattr(controller, "task_options", None) or {})

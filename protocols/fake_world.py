@@ -134,12 +134,12 @@ class FakeScene:
         foot_position=positions, toe_x=positions[:, 0] + 0.06)
 
 
-def make_scene(procedure, level_index, task_name="blind"):
-  del task_name
+def make_scene(procedure, level_index, task_name="blind", task_options=None):
+  del task_name, task_options
   return FakeScene(procedure.apparatus, float(procedure.difficulties[level_index]))
 
 
-def make_slow_scene(procedure, level_index, task_name="blind"):
+def make_slow_scene(procedure, level_index, task_name="blind", task_options=None):
   """As make_scene, but each trial takes 50 ms more (to be interrupted in tests)."""
-  del task_name
+  del task_name, task_options
   return FakeScene(procedure.apparatus, float(procedure.difficulties[level_index]), delay=0.05)

@@ -14,6 +14,7 @@ difficulty band and draws the figure (protocols.figure).
 import argparse
 import dataclasses
 import importlib
+import json
 import math
 import multiprocessing
 import os
@@ -91,10 +92,14 @@ class _Worker:
       self._controllers[ref.name] = controllers_lib.load(ref)
     controller = self._controllers[ref.name]
     task = controllers_lib.task_name(controller)
-    key = (manifest_lib.procedure_key(chunk.procedure), chunk.level_index, task)
+    options = controllers_lib.task_options(controller)
+    key = (manifest_lib.procedure_key(chunk.procedure), chunk.level_index, task,
+           json.dumps(options, sort_keys=True))
     if key != self._scene_key:
       self._scene = None  # free the old model before compiling the next
-      self._scene = self._make_scene(chunk.procedure, chunk.level_index, task)
+      # Options only when there are some: a backend may take three arguments.
+      self._scene = self._make_scene(chunk.procedure, chunk.level_index, task,
+                                     *([options] if options else []))
       self._scene_key = key
     for trial_index in chunk.trial_indices:
       spec = chunk.procedure.trial(chunk.level_index, trial_index)

@@ -10,7 +10,8 @@ not care whether it is cassie_suite's world (WorldScene) or a stand-in
     spec.lateral_offset to the side of the centre line, facing +x;
   step(action) -> dm_env.TimeStep;
   sample() -> Sample: what the measures and the judge need, now.
-A scene factory, make_scene(procedure, level_index, task_name) -> scene, is
+A scene factory, make_scene(procedure, level_index, task_name[, task_options])
+-> scene (the options only when the controller has some: its interface), is
 called once per difficulty level (one MJCF compile per level).
 
 A controller has reset() and act(timestep) -> action (agents.load_controller
@@ -165,8 +166,9 @@ class WorldScene:
         non_foot_contact=self._task.non_foot_contact(physics))
 
 
-def make_world_scene(procedure, level_index, task_name="blind"):
-  """The world's scene for one level of `procedure` (one MJCF compile)."""
+def make_world_scene(procedure, level_index, task_name="blind", task_options=None):
+  """The world's scene for one level of `procedure` (one MJCF compile);
+  `task_options` are the controller's interface options (cassie_suite.load's)."""
   import cassie_suite  # pylint: disable=import-outside-toplevel
 
   difficulty = float(procedure.difficulties[level_index])
@@ -177,6 +179,6 @@ def make_world_scene(procedure, level_index, task_name="blind"):
   def make_env(start):
     return cassie_suite.load(task_name, terrain=procedure.apparatus, difficulty=difficulty,
                              command=tuple(procedure.command), time_limit=time_limit,
-                             start=start)
+                             start=start, **(task_options or {}))
 
   return WorldScene(make_env)

@@ -227,3 +227,24 @@ def test_a_missing_or_changed_blind_controller_is_a_clear_error(
                      '--workdir', str(tmp_path / 'x'), '--blind',
                      str(tmp_path / 'nothing'), '--no-progress']) == 2
   assert 'no checkpoint file' in capsys.readouterr().err
+
+
+def test_a_residual_trains_on_the_task_its_blind_controller_was_trained_on(tmp_path, capsys):
+  # A blind controller that sees the pelvis velocity: the visual task must
+  # show it that too, whether or not --env says so; contradicting it fails.
+  blind_dir = str(tmp_path / 'blind')
+  training.train(functools.partial(cassie_suite.load, 'blind', observe_velocity=True), 'blind',
+                 config_lib.PPOConfig(**TINY), blind_dir, 1, num_workers=0,
+                 eval_episodes=0, show_progress=False, log=lambda _: None,
+                 task_overrides={'observe_velocity': True})
+  common = ['--task', 'visual_combined', '--blind', blind_dir, '--samples', '100',
+            '--num-workers', '0', '--eval-episodes', '0', '--no-progress'] + TINY_ARGS
+  with pytest.raises(SystemExit):
+    train.main(common + ['--workdir', str(tmp_path / 'no'), '--env', 'observe_velocity=false'])
+  assert 'trained with observe_velocity=True' in capsys.readouterr().err
+  assert train.main(common + ['--workdir', str(tmp_path / 'run')]) == 0
+  metadata = checkpoint.read_metadata(str(tmp_path / 'run' / agents.CHECKPOINT_NAME))
+  assert metadata['task_overrides']['observe_velocity'] is True
+  assert ['walker/heading_frame_velocity', 3] in metadata['observation_layout']
+  controller = agents.load_controller(str(tmp_path / 'run'))
+  assert controller.task_options == {'observe_velocity': True}

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from protocols import controllers, procedures, run, tables
+from protocols import controllers, fake_world, procedures, run, tables
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FAKE = "protocols.fake_world:make_scene"
@@ -131,3 +131,26 @@ def test_kill_9_mid_run_then_rerun_loses_repeats_and_duplicates_nothing(tmp_path
   footfalls = lambda d: collections.Counter(
       tuple(r.values()) for r in _rows(os.path.join(d, "footfalls.csv")))
   assert footfalls(out) == footfalls(fresh)
+
+
+class _SeeingController(controllers.ZeroController):
+  task_options = {"observe_velocity": True}
+
+
+def test_a_worker_builds_each_scene_with_its_controllers_task_options(monkeypatch):
+  calls = []
+
+  def recording_scene(procedure, level_index, task_name="blind", *options):
+    calls.append((task_name, options))
+    return fake_world.make_scene(procedure, level_index)
+
+  monkeypatch.setattr(run, "_import", lambda backend: recording_scene)
+  refs = {"zero": controllers.ZeroController(), "seeing": _SeeingController()}
+  monkeypatch.setattr(run.controllers_lib, "load", lambda ref: refs[ref.name])
+  worker = run._Worker("unused")  # pylint: disable=protected-access
+  procedure = procedures.get("slopes", levels=2, trials=1)
+  for name in ("zero", "seeing"):
+    ref = controllers.ControllerRef(name, "scripted:zero", "x")
+    chunk = run.Chunk(procedure, ref, 0, (0,))
+    list(worker.run(chunk))
+  assert calls == [("blind", ()), ("blind", ({"observe_velocity": True},))]

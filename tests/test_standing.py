@@ -84,9 +84,12 @@ def test_attach_writes_a_manifest_that_a_swapped_file_breaks(tmp_path):
 def test_the_shipped_blind_controller_stands_on_zero_and_walks_on_a_command():
   import cassie_suite  # pylint: disable=import-outside-toplevel
   controller = agents.load_controller(SHIPPED)
-  assert isinstance(controller, standing.StandWalkController)
+  # The shipped directory wraps it in a heading hold (agents/heading_hold.py).
+  stand_walk = getattr(controller, "inner", controller)
+  assert isinstance(stand_walk, standing.StandWalkController)
   for command, moved in (((0.0, 0.0, 0.0), (0.0, 0.05)), ((0.8, 0.0, 0.0), (1.0, 3.0))):
-    env = cassie_suite.load("blind", command=command, time_limit=3.0, seed=7)
+    env = cassie_suite.load("blind", command=command, time_limit=3.0, seed=7,
+                            **controller.task_options)
     ts = env.reset()
     start = env.task.walker.pelvis_position(env.physics)[:2].copy()
     while not ts.last():
@@ -94,4 +97,39 @@ def test_the_shipped_blind_controller_stands_on_zero_and_walks_on_a_command():
     assert env.task.end_reason == "time_limit"
     distance = np.linalg.norm(env.task.walker.pelvis_position(env.physics)[:2] - start)
     assert moved[0] <= distance <= moved[1], (command, distance)
-    assert controller.mode == ("stand" if command[0] == 0 else "walk")
+    assert stand_walk.mode == ("stand" if command[0] == 0 else "walk")
+
+
+def _standing_actions(controller, steps=25, **task_options):
+  import cassie_suite  # pylint: disable=import-outside-toplevel
+  env = cassie_suite.load("blind", command=(0.0, 0.0, 0.0), seed=11, **task_options)
+  ts, out = env.reset(), []
+  controller.reset()
+  for _ in range(steps):
+    out.append(controller.act(ts))
+    ts = env.step(out[-1])
+  return np.array(out)
+
+
+def test_a_standing_skill_is_widened_for_a_walker_that_sees_more(tmp_path):
+  directory = str(tmp_path / "blind")
+  os.makedirs(os.path.join(directory, "standing"))
+  manifest = standing.read_manifest(SHIPPED)
+  source = manifest["path"]
+  standing.attach(directory, source)
+  before = agents.load_controller(os.path.dirname(source))
+  walker = {"observation_layout": LAYOUT[:1] + [["walker/heading_frame_velocity", 3]] + LAYOUT[1:],
+            "task_overrides": {"observe_velocity": True, "min_reward": 0.4}}
+  # A walker that sees less cannot have it: refused, nothing changed.
+  with pytest.raises(checkpoint.CheckpointError, match="'gait'"):
+    standing.fit_to_walker(directory, {"observation_layout": [x for x in LAYOUT if x[0] != "gait"]})
+  assert standing.read_manifest(directory)["sha256"] == manifest["sha256"]
+  assert standing.fit_to_walker(directory, walker) == ["walker/heading_frame_velocity"]
+  widened = standing.read_manifest(directory)  # its recorded sha256 is the new file's
+  assert widened["widened_from"]["sha256"] == manifest["sha256"]
+  assert standing.fit_to_walker(directory, walker) == []  # already fits
+  after = agents.load_controller(os.path.join(directory, "standing"))
+  assert after.task_options == {"observe_velocity": True}
+  # Zero weights on the velocity: the same actions on the same episode.
+  np.testing.assert_allclose(_standing_actions(after, observe_velocity=True),
+                             _standing_actions(before), rtol=1e-5, atol=1e-6)

@@ -108,3 +108,13 @@ def test_a_world_trial_starts_where_asked_and_replays():
   assert dataclasses.replace(alone, wall_time=0) == dataclasses.replace(in_run, wall_time=0)
   assert in_run.ending.outcome in ("fall", "timeout")
   assert in_run.footfalls and in_run.footfalls[0].initial
+
+
+def test_a_world_scene_runs_the_task_with_the_controllers_interface_options():
+  procedure = dataclasses.replace(procedures.get("slopes", levels=3, trials=2), time_limit=1.0)
+  plain = _world_scene(procedure, 0)
+  seeing = trial.make_world_scene(procedure, 0, "blind", {"observe_velocity": True})
+  seeing.begin(procedure.trial(0, 0))
+  plain.begin(procedure.trial(0, 0))
+  assert "walker/heading_frame_velocity" in seeing.env.reset().observation
+  assert "walker/heading_frame_velocity" not in plain.env.reset().observation

@@ -229,3 +229,28 @@ def test_pelvis_yaw_is_the_start_heading():
   for _ in range(3):
     env.reset()
     assert env.task.walker.pelvis_yaw(env.physics) == pytest.approx(env.task.heading, abs=1e-9)
+
+
+def test_observe_velocity_adds_the_pelvis_velocity_in_the_heading_frame():
+  # A turning command: the heading frame moves away from the world's.
+  env = cassie_suite.load("blind", seed=4, command=(0.5, 0.0, 0.4), observe_velocity=True)
+  ts = env.reset()
+  assert list(ts.observation) == ["walker/robot_state", "walker/heading_frame_velocity",
+                                  "command", "gait", "clock"]
+  assert env.task.observation_layout()[1] == ("walker/heading_frame_velocity", 3)
+  walker = env.task.walker
+  for _ in range(15):
+    ts = env.step(np.zeros(10))
+    h = walker.heading_reference
+    vx, vy, vz = walker.pelvis_linear_velocity(env.physics)
+    np.testing.assert_allclose(ts.observation["walker/heading_frame_velocity"],
+                               [np.cos(h) * vx + np.sin(h) * vy, np.cos(h) * vy - np.sin(h) * vx, vz],
+                               atol=1e-12)
+  assert abs(walker.heading_reference) > 0.1  # the frame did turn
+  # Mirrored, the sideways speed flips and nothing else about it changes.
+  maps = env.task.mirror_maps()
+  assert list(maps.obs_perm[35:38]) == [35, 36, 37]
+  assert list(maps.obs_sign[35:38]) == [1, -1, 1]
+  assert maps.obs_perm[38] == 38 and maps.obs_sign[39] == -1  # the command follows
+  with pytest.raises(ValueError, match="observe_velocity"):
+    cassie_suite.load("blind", observe_velocity=1)

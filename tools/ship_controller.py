@@ -2,6 +2,7 @@
 
   python tools/ship_controller.py runs/blind controllers/blind
   python tools/ship_controller.py --standing runs/blind controllers/blind
+  python tools/ship_controller.py --heading-hold controllers/blind
 
 Writes checkpoint.npz (the run's latest), metrics.csv (the run's own rows up
 to that checkpoint) and metadata.json: task, task overrides, config, seed,
@@ -18,7 +19,10 @@ boundaries. An evaluation.json of the checkpoint replaced is removed: run
 
 `--standing RUN` instead attaches RUN's checkpoint as the controller's
 standing skill (`agents/standing.py`); a walking policy shipped later keeps
-it. Either way, evaluate again.
+it (widened to the walking policy's observation if that has more inputs:
+`standing.fit_to_walker`). `--heading-hold DIR` writes DIR/heading_hold.json
+with the default gains (`agents/heading_hold.py`); shipments keep it.
+Each way, evaluate again.
 """
 import json
 import os
@@ -26,6 +30,7 @@ import shutil
 import sys
 
 from agents import checkpoint
+from agents import heading_hold
 from agents import loggers
 from agents import plotting
 from agents import standing
@@ -111,6 +116,9 @@ def ship(run_dir, out_dir):
   if os.path.exists(lineage_csv):
     shipped_rows = loggers.read_csv(lineage_csv)
   stages = lineage(source, shipped_stages, shipped_sha256)
+  # A standing skill stays; one that sees less than the new walking policy
+  # is widened to its observation (zero weights on the new inputs).
+  standing.fit_to_walker(out_dir, metadata)
   target = os.path.join(out_dir, "checkpoint.npz")
   shutil.copyfile(source, target + ".tmp")
   os.replace(target + ".tmp", target)
@@ -175,7 +183,18 @@ def attach_standing(run_dir, out_dir):
   return manifest
 
 
+def attach_heading_hold(out_dir):
+  spec = heading_hold.attach(out_dir)
+  stale = os.path.join(out_dir, "evaluation.json")
+  if os.path.exists(stale):
+    os.remove(stale)
+  return spec
+
+
 if __name__ == "__main__":
+  if len(sys.argv) == 3 and sys.argv[1] == "--heading-hold":
+    print(f"attached the heading hold {attach_heading_hold(sys.argv[2])} to {sys.argv[2]}")
+    sys.exit(0)
   if len(sys.argv) == 4 and sys.argv[1] == "--standing":
     manifest = attach_standing(*sys.argv[2:])
     print(f"attached {manifest['source']} ({manifest['samples']} samples) as the standing skill "

@@ -54,10 +54,18 @@ def check_velocity_window(seconds):
   return None if seconds is None else float(seconds)
 
 
+def _check_flag(value, name):
+  if not isinstance(value, (bool, np.bool_)):
+    raise ValueError(f"{name} must be true or false, got {value!r}")
+  return bool(value)
+
+
 def check_stand_gait(stand_gait):
-  if not isinstance(stand_gait, (bool, np.bool_)):
-    raise ValueError(f"stand_gait must be true or false, got {stand_gait!r}")
-  return bool(stand_gait)
+  return _check_flag(stand_gait, "stand_gait")
+
+
+def check_observe_velocity(observe_velocity):
+  return _check_flag(observe_velocity, "observe_velocity")
 
 
 def _difficulty_sampler(difficulty):
@@ -80,7 +88,8 @@ class Walking(composer.Task):
                difficulty=0.0, visual_actions=False, start=None,
                command_ranges=commands_lib.CommandRanges(), min_reward=None,
                height_map=False, max_swing_force=None, assistance=None, deadbands=None,
-               reward_kernels=None, velocity_window=None, stand_gait=False):
+               reward_kernels=None, velocity_window=None, stand_gait=False,
+               observe_velocity=False):
     """Args:
       walker: a `Cassie`.
       arena: a `TerrainArena`.
@@ -126,6 +135,11 @@ class Walking(composer.Task):
         reward asks the robot to stand still, and the gait observation
         tells the policy so. Part of the controller's interface: a
         controller trained with it is evaluated with it.
+      observe_velocity: False (the framework: no pelvis velocity in the
+        observation, the policy infers it), or True: the observation gains
+        `walker/heading_frame_velocity` after the robot state, the pelvis
+        velocity in the commanded heading's frame, as the real robot's
+        state estimator gives it. Part of the controller's interface.
     """
     self._walker = walker
     self._arena = arena
@@ -148,6 +162,7 @@ class Walking(composer.Task):
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=PHYSICS_TIMESTEP)
 
     walker.observables.robot_state.enabled = True
+    walker.observables.heading_frame_velocity.enabled = check_observe_velocity(observe_velocity)
     self._task_observables = collections.OrderedDict([
         ("command", observable.Generic(lambda physics: self._commands.command.copy())),
         ("gait", observable.Generic(lambda physics: self._clock.gait_observation())),
@@ -227,17 +242,21 @@ class Walking(composer.Task):
 
   @property
   def observables(self):
-    # The robot state first, then the task's own: the order of the flattened
-    # observation (35 robot state, 3 command, 4 gait, 4 clock = 46 values).
+    # The walker's first, then the task's own: the order of the flattened
+    # observation (35 robot state, [3 velocity,] 3 command, 4 gait, 4 clock).
+    # (composer lists an entity's observables by name; the order is set here.)
+    walker = self._walker.observables.as_dict()
     out = collections.OrderedDict()
-    out.update(self._walker.observables.as_dict())
+    for name in ("walker/robot_state", "walker/heading_frame_velocity"):
+      out[name] = walker.pop(name)
+    out.update(walker)
     out.update(self._task_observables)
     return out
 
   def observation_layout(self):
     """(name, size) of each enabled observation, in order."""
-    sizes = {"walker/robot_state": 35, "command": 3, "gait": 4, "clock": 4,
-             "height_map": int(np.prod(height_map_lib.SHAPE))}
+    sizes = {"walker/robot_state": 35, "walker/heading_frame_velocity": 3, "command": 3,
+             "gait": 4, "clock": 4, "height_map": int(np.prod(height_map_lib.SHAPE))}
     return [(name, sizes[name]) for name, obs in self.observables.items()
             if obs.enabled and name in sizes]
 
@@ -250,6 +269,7 @@ class Walking(composer.Task):
     """Signed permutations that mirror the flattened observation and the action."""
     parts = {
         "walker/robot_state": mirror.robot_state_mirror(),
+        "walker/heading_frame_velocity": mirror.velocity_mirror(),
         "command": ([0, 1, 2], [1, -1, -1]),
         # gait: [r_L, r_R, s_L, s_R]; clock: [sin L, cos L, sin R, cos R].
         "gait": ([1, 0, 3, 2], [1, 1, 1, 1]),

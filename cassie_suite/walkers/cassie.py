@@ -189,6 +189,17 @@ class Cassie(composer.Entity):
     b = self.indices["base_v"]
     return physics.data.qvel[b:b + 3].copy()
 
+  def heading_frame_velocity(self, physics):
+    """The pelvis linear velocity in the `heading_reference` frame (m/s).
+
+    Forward, left, up, in the frame the robot state's orientation is told
+    in: what a state estimator reports, turned so that its second value is
+    the sideways speed off the commanded heading.
+    """
+    v = self.pelvis_linear_velocity(physics)
+    c, s = np.cos(self.heading_reference), np.sin(self.heading_reference)
+    return np.array([c * v[0] + s * v[1], c * v[1] - s * v[0], v[2]])
+
   def pelvis_angular_velocity(self, physics):
     """Body-frame angular velocity of the pelvis (rad/s)."""
     b = self.indices["base_v"]
@@ -303,6 +314,10 @@ class CassieObservables(composer.Observables):
   @composer.observable
   def pelvis_linear_velocity(self):
     return observable.Generic(self._entity.pelvis_linear_velocity)
+
+  @composer.observable
+  def heading_frame_velocity(self):
+    return observable.Generic(self._entity.heading_frame_velocity)
 
   @composer.observable
   def pelvis_height(self):

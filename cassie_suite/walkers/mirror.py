@@ -36,6 +36,11 @@ def robot_state_mirror():
   return np.array(perm), np.array(sign, dtype=float)
 
 
+def velocity_mirror():
+  """Mirror of a (forward, left, up) velocity: the sideways part flips."""
+  return np.array([0, 1, 2]), np.array([1.0, -1.0, 1.0])
+
+
 def concatenate(maps):
   """Joins per-part mirror maps into one over the concatenated vector."""
   perms, signs, offset = [], [], 0

@@ -1,0 +1,187 @@
+"""A heading hold around a blind controller: on a straight command it keeps
+to the line it started on.
+
+Why: the shipped walking policy crabs. Straight ahead at 0.8 m/s it moves
+sideways at a steady 0.03-0.06 m/s with a yaw error of only 1-2 degrees,
+the mark of its asymmetric gait, and drifts up to 1.1 m in 20 s; no reward
+shaping, mirror cost or pelvis-velocity input tried in training straightened
+it (BUILD_NOTES, stages 10-27). The robot's state estimator reports the
+pelvis velocity, so the fix is a feedback loop on it, outside the network:
+
+- the sideways velocity off the commanded heading (the task option
+  `observe_velocity`) is averaged over one gait cycle (35 control steps,
+  0.7 s), which cancels the sway within each step, and summed into the
+  sideways offset from the line since the straight command began;
+- the policy is told that it faces `velocity_gain * average + offset_gain *
+  offset` radians further left than it does (clipped to `max_trim`): its
+  robot state gives the pelvis orientation relative to the commanded
+  heading, so drifting left it is told it faces left, and turns right.
+
+The hold acts only while the command is straight (forward non-zero, lateral
+and turn zero) and starts afresh whenever the command changes; on any other
+command the wrapped controller sees its observation unchanged.
+
+Layout: DIR/heading_hold.json {"velocity_gain": ..., "offset_gain": ...,
+"window_steps": ..., "max_trim": ...}; `agents.load_controller(DIR)` wraps
+the directory's controller in it.
+"""
+
+import collections
+import collections.abc
+import dataclasses
+import json
+import math
+import os
+
+import numpy as np
+
+from agents import checkpoint
+
+MANIFEST = 'heading_hold.json'
+VELOCITY = 'walker/heading_frame_velocity'
+CONTROL_TIMESTEP = 0.02  # s: cassie_suite's 50 Hz control
+
+
+def _positive(value, name, integer=False):
+  kind = int if integer else (int, float)
+  if isinstance(value, bool) or not isinstance(value, kind) or not (
+      math.isfinite(value) and value > 0):
+    raise ValueError(f'heading hold {name} must be a {"whole " if integer else ""}'
+                     f'number > 0, got {value!r}')
+  return value
+
+
+@dataclasses.dataclass(frozen=True)
+class Gains:
+  """The hold's feedback law.
+
+  Attributes:
+    velocity_gain: rad of heading trim per m/s of cycle-averaged sideways
+      velocity.
+    offset_gain: rad of heading trim per m of sideways offset.
+    window_steps: control steps in the velocity average (35: one 0.7 s
+      gait cycle).
+    max_trim: the largest trim, rad.
+  """
+  velocity_gain: float = 2.0
+  offset_gain: float = 2.0
+  window_steps: int = 35
+  max_trim: float = 0.1
+
+  def __post_init__(self):
+    for field in dataclasses.fields(self):
+      _positive(getattr(self, field.name), field.name, integer=field.name == 'window_steps')
+
+  @classmethod
+  def from_dict(cls, spec):
+    if not isinstance(spec, dict):
+      raise ValueError(f'heading hold gains must be a dict, got {spec!r}')
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(spec) - set(names))
+    if unknown:
+      raise ValueError(f'unknown heading hold field(s) {unknown}; allowed: {names}')
+    return cls(**spec)
+
+
+def _yaw_turned(quaternion, angle):
+  """`quaternion` (w, x, y, z) turned by `angle` about the world's vertical."""
+  c, s = math.cos(angle / 2), math.sin(angle / 2)
+  w, x, y, z = quaternion
+  return np.array([c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w])
+
+
+def _straight(command):
+  return command[0] != 0 and command[1] == 0 and command[2] == 0
+
+
+class HeadingHoldController:
+  """Wraps a controller (reset(), act(timestep)) in the heading hold.
+
+  Attributes:
+    inner: the wrapped controller.
+    gains: the feedback law (`Gains`).
+    trim: the heading trim given at the last step (rad).
+  """
+
+  def __init__(self, inner, gains=Gains(), manifest=None):
+    self.inner = inner
+    self.gains = gains
+    self._manifest = dict(manifest or dataclasses.asdict(gains))
+    names = [name for name, _ in (inner.metadata or {}).get('observation_layout') or []]
+    self._inner_sees_velocity = VELOCITY in names
+    self.reset()
+
+  @property
+  def config(self):
+    return self.inner.config
+
+  @property
+  def metadata(self) -> dict:
+    return dict(self.inner.metadata, heading_hold=self._manifest)
+
+  @property
+  def deterministic(self) -> bool:
+    return self.inner.deterministic
+
+  @property
+  def task_options(self) -> dict:
+    # The hold reads the pelvis velocity, whether or not the policy does.
+    return {**self.inner.task_options, 'observe_velocity': True}
+
+  def reset(self) -> None:
+    self.inner.reset()
+    self._restart(None)
+
+  def _restart(self, command):
+    self._command = command
+    self._velocities = collections.deque(maxlen=self.gains.window_steps)
+    self._offset = 0.0
+    self.trim = 0.0
+
+  def act(self, timestep) -> np.ndarray:
+    observation = timestep.observation
+    if not isinstance(observation, collections.abc.Mapping) or VELOCITY not in observation:
+      raise ValueError(f'the heading hold needs a dict observation with {VELOCITY!r} (run the '
+                       'task with observe_velocity=True: controller.task_options)')
+    if timestep.first():
+      self.reset()
+    command = tuple(float(c) for c in observation['command'])
+    if command != self._command:
+      self._restart(command)
+    observation = collections.OrderedDict(observation)
+    sideways = float(observation[VELOCITY][1])
+    if not self._inner_sees_velocity:
+      del observation[VELOCITY]
+    if _straight(command):
+      self._velocities.append(sideways)
+      self._offset += sideways * CONTROL_TIMESTEP
+      g = self.gains
+      self.trim = float(np.clip(g.velocity_gain * np.mean(self._velocities)
+                                + g.offset_gain * self._offset, -g.max_trim, g.max_trim))
+      state = np.array(observation['walker/robot_state'], dtype=np.float64)
+      state[:4] = _yaw_turned(state[:4], self.trim)
+      observation['walker/robot_state'] = state
+    return self.inner.act(timestep._replace(observation=observation))
+
+
+def read_manifest(directory):
+  """The heading hold's gains of a controller directory, or None if it has none."""
+  path = os.path.join(directory, MANIFEST)
+  if not os.path.exists(path):
+    return None
+  try:
+    with open(path) as f:
+      spec = json.load(f)
+    return Gains.from_dict(spec)
+  except (OSError, ValueError, TypeError) as error:
+    raise checkpoint.CheckpointError(f'{path}: not a usable heading hold ({error})') from error
+
+
+def attach(directory, gains=Gains()):
+  """Writes DIR/heading_hold.json for `gains`; returns its contents."""
+  spec = dataclasses.asdict(gains)
+  path = os.path.join(directory, MANIFEST)
+  with open(path + '.tmp', 'w') as f:
+    json.dump(spec, f, indent=1)
+  os.replace(path + '.tmp', path)
+  return spec

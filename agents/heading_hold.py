@@ -36,10 +36,11 @@ import os
 import numpy as np
 
 from agents import checkpoint
+from cassie_suite.tasks.walking import CONTROL_TIMESTEP
+from cassie_suite.walkers import cassie as cassie_lib
 
 MANIFEST = 'heading_hold.json'
 VELOCITY = 'walker/heading_frame_velocity'
-CONTROL_TIMESTEP = 0.02  # s: cassie_suite's 50 Hz control
 
 
 def _positive(value, name, integer=False):
@@ -81,13 +82,6 @@ class Gains:
     if unknown:
       raise ValueError(f'unknown heading hold field(s) {unknown}; allowed: {names}')
     return cls(**spec)
-
-
-def _yaw_turned(quaternion, angle):
-  """`quaternion` (w, x, y, z) turned by `angle` about the world's vertical."""
-  c, s = math.cos(angle / 2), math.sin(angle / 2)
-  w, x, y, z = quaternion
-  return np.array([c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w])
 
 
 def _straight(command):
@@ -159,7 +153,7 @@ class HeadingHoldController:
       self.trim = float(np.clip(g.velocity_gain * np.mean(self._velocities)
                                 + g.offset_gain * self._offset, -g.max_trim, g.max_trim))
       state = np.array(observation['walker/robot_state'], dtype=np.float64)
-      state[:4] = _yaw_turned(state[:4], self.trim)
+      state[:4] = cassie_lib.quat_multiply(cassie_lib.yaw_quaternion(self.trim), state[:4])
       observation['walker/robot_state'] = state
     return self.inner.act(timestep._replace(observation=observation))
 

@@ -13,7 +13,6 @@ import agents
 from agents import checkpoint
 from agents import evaluate
 from agents import heading_hold
-from cassie_suite.walkers import cassie as cassie_lib
 
 LAYOUT = [["walker/robot_state", 35], ["command", 3], ["gait", 4], ["clock", 4]]
 SHIPPED = os.path.join(os.path.dirname(__file__), os.pardir, "controllers", "blind")
@@ -42,7 +41,8 @@ def timestep(command, sideways, first=False):
   state = np.zeros(35)
   state[:4] = UPRIGHT
   obs = collections.OrderedDict([
-      ("walker/robot_state", state), ("walker/heading_frame_velocity", np.array([0.8, sideways, 0])),
+      ("walker/robot_state", state),
+      ("walker/heading_frame_velocity", np.array([0.8, sideways, 0])),
       ("command", np.array(command, float)), ("gait", np.zeros(4)), ("clock", np.zeros(4))])
   return dm_env.restart(obs) if first else dm_env.transition(0.0, obs)
 
@@ -50,17 +50,6 @@ def timestep(command, sideways, first=False):
 def yaw_of(quaternion):
   w, x, y, z = quaternion
   return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
-def test_the_trim_turns_the_orientation_about_the_vertical():
-  rng = np.random.RandomState(0)
-  for _ in range(5):
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    angle = rng.uniform(-1, 1)
-    np.testing.assert_allclose(heading_hold._yaw_turned(q, angle),  # pylint: disable=protected-access
-                               cassie_lib.quat_multiply(cassie_lib.yaw_quaternion(angle), q),
-                               atol=1e-12)
 
 
 def test_drifting_left_it_is_told_it_faces_left_by_the_feedback_law():
@@ -78,6 +67,14 @@ def test_drifting_left_it_is_told_it_faces_left_by_the_feedback_law():
     assert "walker/heading_frame_velocity" not in seen  # the policy never saw it
     assert yaw_of(seen["walker/robot_state"][:4]) == pytest.approx(want)
     np.testing.assert_array_equal(seen["walker/robot_state"][4:], 0)
+  # The turn is about the world's vertical: a pitched pelvis keeps its pitch.
+  pitched = timestep((0.8, 0, 0), 0.0)
+  pitched.observation["walker/robot_state"][:4] = [np.cos(0.1), 0.0, np.sin(0.1), 0.0]
+  hold.act(pitched)
+  w, x, y, z = inner.seen[-1]["walker/robot_state"][:4]
+  c, s = np.cos(hold.trim / 2), np.sin(hold.trim / 2)
+  np.testing.assert_allclose([w, x, y, z], [c * np.cos(0.1), -s * np.sin(0.1),
+                                            c * np.sin(0.1), s * np.cos(0.1)], atol=1e-12)
   # A large drift is clipped to max_trim.
   for _ in range(3):
     hold.act(timestep((0.8, 0, 0), 0.5))

@@ -4,6 +4,7 @@ This is how everything outside the learner (protocols, evaluation, demos)
 drives a policy: no batching, no critic, one dm_env time step at a time.
 """
 
+import collections
 import os
 from typing import Any, NamedTuple, Optional
 
@@ -64,21 +65,30 @@ class Controller:
     self._state = self._networks.actor_initial_state(1)
     self._fresh = True
 
-  def _check_layout(self, observation) -> None:
+  def _own_observation(self, observation):
+    """The values it was trained on, picked by name from a dict observation.
+
+    A dict may hold more (e.g. the pelvis velocity a heading hold reads);
+    one that lacks a name, or has it in another size, is refused.
+    """
     if self._layout is None or not isinstance(observation, dict):
-      return
-    got = [(k, int(np.size(v))) for k, v in observation.items()]
-    want = [(k, int(v)) for k, v in self._layout]
-    if got != want:
+      return observation
+    try:
+      own = collections.OrderedDict((k, observation[k]) for k, _ in self._layout)
+    except KeyError:
+      own = None
+    if own is None or any(int(np.size(own[k])) != int(v) for k, v in self._layout):
+      got = [(k, int(np.size(v))) for k, v in observation.items()]
+      want = [(k, int(v)) for k, v in self._layout]
       raise ValueError(
-          f'observation layout {got} differs from the one the controller was '
+          f'observation layout {got} lacks part of the one the controller was '
           f'trained on {want}')
+    return own
 
   def act(self, timestep: dm_env.TimeStep) -> np.ndarray:
     """The action for this time step (the mean action when deterministic)."""
-    if self._fresh:
-      self._check_layout(timestep.observation)
-    observation = observations.flatten_observation(timestep.observation)
+    observation = observations.flatten_observation(
+        self._own_observation(timestep.observation))
     if observation.shape != (self._networks.observation_size,):
       raise ValueError(
           f'observation has {observation.size} values, the controller expects '

@@ -101,8 +101,6 @@ class HeadingHoldController:
     self.inner = inner
     self.gains = gains
     self._manifest = dict(manifest or dataclasses.asdict(gains))
-    names = [name for name, _ in (inner.metadata or {}).get('observation_layout') or []]
-    self._inner_sees_velocity = VELOCITY in names
     self.reset()
 
   @property
@@ -142,10 +140,9 @@ class HeadingHoldController:
     command = tuple(float(c) for c in observation['command'])
     if command != self._command:
       self._restart(command)
+    # The velocity stays in: a network trained without it ignores it.
     observation = collections.OrderedDict(observation)
     sideways = float(observation[VELOCITY][1])
-    if not self._inner_sees_velocity:
-      del observation[VELOCITY]
     if _straight(command):
       self._velocities.append(sideways)
       self._offset += sideways * CONTROL_TIMESTEP

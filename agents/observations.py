@@ -2,7 +2,8 @@
 
 The world hands out an OrderedDict of 1-D float arrays; the policy sees their
 concatenation in the dict's order. Keeping the order (and the names) is what
-lets a checkpoint refuse an environment whose observation layout differs.
+lets a checkpoint refuse an environment that lacks part of its observation
+(a controller picks its own names out of a dict that may hold more).
 """
 
 import collections

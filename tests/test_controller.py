@@ -1,5 +1,7 @@
 """agents.load_controller: a trained policy in a plain dm_env loop."""
 
+import collections
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -96,3 +98,21 @@ def test_task_options_are_the_interface_options_it_was_trained_with():
 
 def test_a_trained_controller_reports_its_task_options(workdir):
   assert agents.load_controller(str(workdir)).task_options == {}
+
+
+def test_extra_observations_are_ignored_and_missing_ones_refused(workdir):
+  # A dict may hold more than the controller was trained on (a heading hold
+  # reads the pelvis velocity beside it); it acts on its own names only.
+  env = toy_envs.PointMass(seed=3)
+  timestep = env.reset()
+  plain = agents.load_controller(str(workdir)).act(timestep)
+  extra = collections.OrderedDict(timestep.observation, velocity=np.ones(3, np.float32))
+  extra.move_to_end('position')  # another order, too: names decide
+  np.testing.assert_array_equal(
+      agents.load_controller(str(workdir)).act(timestep._replace(observation=extra)), plain)
+  missing = collections.OrderedDict(position=timestep.observation['position'])
+  with pytest.raises(ValueError, match='lacks part'):
+    agents.load_controller(str(workdir)).act(timestep._replace(observation=missing))
+  resized = collections.OrderedDict(timestep.observation, goal=np.zeros(3, np.float32))
+  with pytest.raises(ValueError, match='lacks part'):
+    agents.load_controller(str(workdir)).act(timestep._replace(observation=resized))

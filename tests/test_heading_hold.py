@@ -64,7 +64,6 @@ def test_drifting_left_it_is_told_it_faces_left_by_the_feedback_law():
     want = 2.0 * np.mean(window) + 3.0 * 0.02 * sum(velocities[:i + 1])
     assert hold.trim == pytest.approx(want)
     seen = inner.seen[-1]
-    assert "walker/heading_frame_velocity" not in seen  # the policy never saw it
     assert yaw_of(seen["walker/robot_state"][:4]) == pytest.approx(want)
     np.testing.assert_array_equal(seen["walker/robot_state"][4:], 0)
   # The turn is about the world's vertical: a pitched pelvis keeps its pitch.
@@ -93,13 +92,6 @@ def test_it_restarts_on_a_new_command_and_leaves_other_commands_alone():
     hold.act(timestep(command, 0.3))
     assert hold.trim == 0.0
     np.testing.assert_array_equal(inner.seen[-1]["walker/robot_state"][:4], UPRIGHT)
-
-
-def test_an_inner_controller_that_sees_the_velocity_keeps_it():
-  layout = LAYOUT[:1] + [["walker/heading_frame_velocity", 3]] + LAYOUT[1:]
-  inner = Recorder(layout)
-  heading_hold.HeadingHoldController(inner).act(timestep((0.8, 0, 0), 0.1, first=True))
-  assert inner.seen[-1]["walker/heading_frame_velocity"][1] == 0.1
 
 
 def test_bad_input_is_refused():

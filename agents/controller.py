@@ -178,8 +178,10 @@ def load_controller(path: str, deterministic: bool = True, seed: int = 0,
   (`agents.residual.ResidualController`, the same interface); `blind` then
   says where the blind checkpoint is, if not at the path its metadata
   records. A controller directory with a standing skill (`agents/standing.py`:
-  DIR/standing.json) gives a `StandWalkController`; one with a heading hold
-  (`agents/heading_hold.py`: DIR/heading_hold.json) is wrapped in it.
+  DIR/standing.json) gives a `StandWalkController`; a turning skill
+  (`agents/turning.py`: DIR/turning.json) puts a `TurnWalkController` around
+  that, and a heading hold (`agents/heading_hold.py`: DIR/heading_hold.json)
+  wraps the whole.
   """
   policy = load_policy(path)
   controller = Controller(policy.networks, policy.params, policy.normalizer,
@@ -190,12 +192,19 @@ def load_controller(path: str, deterministic: bool = True, seed: int = 0,
   if os.path.isdir(path):
     from agents import heading_hold  # pylint: disable=g-import-not-at-top
     from agents import standing  # pylint: disable=g-import-not-at-top
+    from agents import turning  # pylint: disable=g-import-not-at-top
     manifest = standing.read_manifest(path)
     if manifest is not None:
       stand = load_policy(manifest['path'])
       controller = standing.StandWalkController(
           controller, Controller(stand.networks, stand.params, stand.normalizer, stand.config,
                                  stand.metadata, deterministic, seed), manifest)
+    manifest = standing.read_manifest(path, turning.SKILL)
+    if manifest is not None:
+      turn = load_policy(manifest['path'])
+      controller = turning.TurnWalkController(
+          controller, Controller(turn.networks, turn.params, turn.normalizer, turn.config,
+                                 turn.metadata, deterministic, seed), manifest)
     gains = heading_hold.read_manifest(path)
     if gains is not None:
       controller = heading_hold.HeadingHoldController(controller, gains)

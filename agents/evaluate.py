@@ -170,6 +170,9 @@ def main(argv=None):
   standing = (controller.metadata or {}).get("standing")
   if standing:  # a standing skill ran the episodes that start on a zero command
     result["standing_sha256"] = standing["sha256"]
+  turning = (controller.metadata or {}).get("turning")
+  if turning:  # the turning skill ran the episodes with a turn command
+    result["turning_sha256"] = turning["sha256"]
   hold = (controller.metadata or {}).get("heading_hold")
   if hold:  # the gains of the feedback that kept straight episodes on their line
     result["heading_hold"] = hold

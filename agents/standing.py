@@ -36,8 +36,6 @@ from agents import checkpoint
 from agents import controller as controller_lib
 from agents import new_inputs
 
-MANIFEST = 'standing.json'
-CHECKPOINT = os.path.join('standing', 'checkpoint.npz')
 
 
 class StandWalkController:
@@ -112,9 +110,15 @@ def _command_slice(layout):
   raise ValueError(f'observation layout {layout} has no command')
 
 
-def read_manifest(directory):
-  """The standing manifest of a controller directory, or None if it has none."""
-  path = os.path.join(directory, MANIFEST)
+def _files(skill):
+  """A skill's manifest and checkpoint, relative to the controller directory."""
+  return f'{skill}.json', os.path.join(skill, 'checkpoint.npz')
+
+
+def read_manifest(directory, skill='standing'):
+  """A skill's manifest in a controller directory (DIR/<skill>.json naming
+  DIR/<skill>/checkpoint.npz and its sha256), or None if it has none."""
+  path = os.path.join(directory, _files(skill)[0])
   if not os.path.exists(path):
     return None
   try:
@@ -123,37 +127,38 @@ def read_manifest(directory):
     target = os.path.join(directory, manifest['checkpoint'])
     want = manifest['sha256']
   except (OSError, ValueError, KeyError, TypeError) as error:
-    raise checkpoint.CheckpointError(f'{path}: not a usable standing manifest ({error})') from error
+    raise checkpoint.CheckpointError(f'{path}: not a usable {skill} manifest ({error})') from error
   if not os.path.exists(target):
     raise checkpoint.CheckpointError(f'{path} names {target}, which does not exist')
   got = checkpoint.file_sha256(target)
   if got != want:
     raise checkpoint.CheckpointError(
-        f'{target} has sha256 {got}, but {path} records {want}: the standing network was '
-        'replaced; attach it again (tools/ship_controller.py --standing)')
+        f'{target} has sha256 {got}, but {path} records {want}: the {skill} network was '
+        f'replaced; attach it again (tools/ship_controller.py --{skill})')
   return dict(manifest, path=target)
 
 
-def attach(directory, source, description=''):
+def attach(directory, source, description='', skill='standing'):
   """Copies checkpoint `source` (file or run directory) into `directory` as
-  its standing network and writes the manifest; returns the manifest."""
+  its `skill` network and writes the manifest; returns the manifest."""
   if os.path.isdir(source):
     source = os.path.join(source, 'checkpoint.npz')
   metadata = checkpoint.read_metadata(source)  # a bad file fails here, named
-  target = os.path.join(directory, CHECKPOINT)
+  relative = _files(skill)[1]
+  target = os.path.join(directory, relative)
   os.makedirs(os.path.dirname(target), exist_ok=True)
   shutil.copyfile(source, target + '.tmp')
   os.replace(target + '.tmp', target)
-  manifest = {'checkpoint': CHECKPOINT, 'sha256': checkpoint.file_sha256(target),
+  manifest = {'checkpoint': relative, 'sha256': checkpoint.file_sha256(target),
               'source': os.path.dirname(source), 'samples': int(metadata.get('samples', 0)),
               'task_overrides': metadata.get('task_overrides'),
               'description': description}
-  _write_manifest(directory, manifest)
+  _write_manifest(directory, manifest, skill)
   return manifest
 
 
-def _write_manifest(directory, manifest):
-  path = os.path.join(directory, MANIFEST)
+def _write_manifest(directory, manifest, skill='standing'):
+  path = os.path.join(directory, _files(skill)[0])
   with open(path + '.tmp', 'w') as f:
     json.dump(manifest, f, indent=1)
   os.replace(path + '.tmp', path)

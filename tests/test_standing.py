@@ -73,8 +73,8 @@ def test_attach_writes_a_manifest_that_a_swapped_file_breaks(tmp_path):
   manifest = standing.attach(str(tmp_path), source, "test")
   assert manifest["sha256"] == checkpoint.file_sha256(source)
   assert standing.read_manifest(str(tmp_path))["path"] == os.path.join(
-      str(tmp_path), standing.CHECKPOINT)
-  with open(os.path.join(tmp_path, standing.CHECKPOINT), "ab") as f:
+      str(tmp_path), os.path.join("standing", "checkpoint.npz"))
+  with open(os.path.join(tmp_path, os.path.join("standing", "checkpoint.npz")), "ab") as f:
     f.write(b"x")
   with pytest.raises(checkpoint.CheckpointError, match="replaced"):
     standing.read_manifest(str(tmp_path))
@@ -84,8 +84,8 @@ def test_attach_writes_a_manifest_that_a_swapped_file_breaks(tmp_path):
 def test_the_shipped_blind_controller_stands_on_zero_and_walks_on_a_command():
   import cassie_suite  # pylint: disable=import-outside-toplevel
   controller = agents.load_controller(SHIPPED)
-  # The shipped directory wraps it in a heading hold (agents/heading_hold.py).
-  stand_walk = getattr(controller, "inner", controller)
+  # The shipped directory wraps it in a turning skill and a heading hold.
+  stand_walk = controller.inner.straight
   assert isinstance(stand_walk, standing.StandWalkController)
   for command, moved in (((0.0, 0.0, 0.0), (0.0, 0.05)), ((0.8, 0.0, 0.0), (1.0, 3.0))):
     env = cassie_suite.load("blind", command=command, time_limit=3.0, seed=7,

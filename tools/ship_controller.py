@@ -2,6 +2,7 @@
 
   python tools/ship_controller.py runs/blind controllers/blind
   python tools/ship_controller.py --standing runs/blind controllers/blind
+  python tools/ship_controller.py --turning runs/stage28 controllers/blind
   python tools/ship_controller.py --heading-hold controllers/blind
 
 Writes checkpoint.npz (the run's latest), metrics.csv (the run's own rows up
@@ -20,7 +21,8 @@ boundaries. An evaluation.json of the checkpoint replaced is removed: run
 `--standing RUN` instead attaches RUN's checkpoint as the controller's
 standing skill (`agents/standing.py`); a walking policy shipped later keeps
 it (widened to the walking policy's observation if that has more inputs:
-`standing.fit_to_walker`). `--heading-hold DIR` writes DIR/heading_hold.json
+`standing.fit_to_walker`). `--turning RUN DEST` attaches RUN's checkpoint as
+the turning skill (`agents/turning.py`). `--heading-hold DIR` writes DIR/heading_hold.json
 with the default gains (`agents/heading_hold.py`); shipments keep it.
 Each way, evaluate again.
 """
@@ -35,6 +37,7 @@ from agents import loggers
 from agents import plotting
 from agents import standing
 from agents import training
+from agents import turning
 
 STAGE_FIELDS = ("stage", "run", "total_samples")
 
@@ -183,6 +186,15 @@ def attach_standing(run_dir, out_dir):
   return manifest
 
 
+def attach_turning(run_dir, out_dir):
+  manifest = standing.attach(out_dir, run_dir, skill=turning.SKILL, description=(
+      "turning skill: acts while the turn command is non-zero"))
+  stale = os.path.join(out_dir, "evaluation.json")
+  if os.path.exists(stale):
+    os.remove(stale)
+  return manifest
+
+
 def attach_heading_hold(out_dir):
   spec = heading_hold.attach(out_dir)
   stale = os.path.join(out_dir, "evaluation.json")
@@ -194,6 +206,11 @@ def attach_heading_hold(out_dir):
 if __name__ == "__main__":
   if len(sys.argv) == 3 and sys.argv[1] == "--heading-hold":
     print(f"attached the heading hold {attach_heading_hold(sys.argv[2])} to {sys.argv[2]}")
+    sys.exit(0)
+  if len(sys.argv) == 4 and sys.argv[1] == "--turning":
+    manifest = attach_turning(*sys.argv[2:])
+    print(f"attached {manifest['source']} ({manifest['samples']} samples) as the turning skill "
+          f"of {sys.argv[3]}")
     sys.exit(0)
   if len(sys.argv) == 4 and sys.argv[1] == "--standing":
     manifest = attach_standing(*sys.argv[2:])

@@ -21,6 +21,14 @@ setup(
         "rlax==0.1.9",
         "chex==0.1.92",
         "matplotlib==3.11.2",
+        # protocols.psychometric fits with it (jax and dm-control need it too).
+        "scipy==1.17.1",
     ],
-    extras_require={"test": ["pytest==9.2.0"]},
+    extras_require={
+        "test": ["pytest==9.2.0"],
+        # Only tools/import_framework_policy.py reads torch checkpoints.
+        "import": ["torch==2.13.0"],
+        # Only `python -m protocols.replay --video` writes MP4s (imageio-ffmpeg ships ffmpeg).
+        "video": ["imageio==2.38.1", "imageio-ffmpeg==0.8.1"],
+    },
 )

@@ -11,26 +11,24 @@ CHECKPOINT_NAME = 'checkpoint.npz'
 
 
 def load_controller(path, deterministic=True, blind=None):
-  """Loads a trained controller from a checkpoint file or a run directory.
+  """Builds the controller at `path` (`agents.composition.build`).
 
   Args:
-    path: a `.npz` checkpoint written by `agents.train`, or a work directory
-      holding `checkpoint.npz`.
+    path: a controller directory (its controller.json says how its parts
+      compose), a `.npz` checkpoint written by `agents.train`, a run
+      directory holding `checkpoint.npz`, or 'python:package.module:factory'
+      for an outside controller.
     deterministic: act with the policy's mean action (the default) or sample
       from the Gaussian policy (for a residual controller: its residual).
-    blind: for a residual controller, where its blind controller's
-      checkpoint is, if not at the path its metadata records (the checksum
-      must match either way).
+    blind: for a residual's checkpoint or run directory, where its base is,
+      if not at the path its metadata records (the checksum must match).
 
   Returns:
-    An `agents.controller.Controller` with `reset()` and
-    `act(timestep) -> action`, usable in a plain dm_env loop; for a residual
-    controller's checkpoint, the composition of its frozen blind controller
-    and the residual (`agents.residual.ResidualController`).
+    An `agents.core.Controller`: `reset()` and `act(timestep) -> action`,
+    usable in a plain dm_env loop.
   """
-  from agents import controller  # pylint: disable=g-import-not-at-top
-  return controller.load_controller(path, deterministic=deterministic,
-                                    blind=blind)
+  from agents import composition  # pylint: disable=g-import-not-at-top
+  return composition.build(path, deterministic=deterministic, blind=blind)
 
 
 __all__ = ['CHECKPOINT_NAME', 'load_controller']

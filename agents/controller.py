@@ -1,7 +1,9 @@
-"""A trained policy as a plain controller: `reset()` and `act(timestep)`.
+"""A policy network as a controller (`agents.core.Controller`), and how a
+checkpoint's actor is read.
 
 This is how everything outside the learner (protocols, evaluation, demos)
-drives a policy: no batching, no critic, one dm_env time step at a time.
+drives a policy network: no batching, no critic, one dm_env time step at a
+time. Compositions of networks are built by `agents.composition`.
 """
 
 import collections
@@ -15,13 +17,14 @@ import numpy as np
 
 import agents
 from agents import checkpoint
+from agents import core
 from agents import networks as networks_lib
 from agents import normalization
 from agents import observations
 from agents.ppo import config as config_lib
 
 
-class Controller:
+class NetworkController(core.Controller):
   """Runs the actor network step by step, carrying its recurrent state.
 
   The state is zeroed by `reset()` and also whenever a FIRST time step
@@ -31,8 +34,9 @@ class Controller:
   def __init__(self, networks: networks_lib.PPONetworks, actor_params,
                normalizer: normalization.NormalizerParams,
                config: config_lib.PPOConfig, metadata: Optional[dict] = None,
-               deterministic: bool = True, seed: int = 0):
+               deterministic: bool = True, seed: int = 0, source: str = ''):
     self.config = config
+    self.source = source
     self.metadata = dict(metadata or {})
     self.deterministic = deterministic
     self._networks = networks
@@ -43,11 +47,31 @@ class Controller:
     self._step = jax.jit(self._policy_step, static_argnames='deterministic')
     self.reset()
 
+  @classmethod
+  def from_policy(cls, policy: 'Policy', deterministic: bool = True,
+                  seed: int = 0) -> 'NetworkController':
+    return cls(policy.networks, policy.params, policy.normalizer, policy.config,
+               policy.metadata, deterministic, seed, policy.path)
+
   @property
   def task_options(self) -> dict:
     """The task options it must be run with (`cassie_suite.INTERFACE_OPTIONS`
     among those it was trained with), e.g. {'stand_gait': True}."""
     return task_options_of(self.metadata)
+
+  @property
+  def observation_names(self) -> list:
+    return [name for name, _ in self._layout or []]
+
+  @property
+  def task_name(self) -> str:
+    return self.metadata.get('controller_task') or self.metadata.get('task') or 'blind'
+
+  def describe(self) -> dict:
+    return {'kind': 'network', 'file': self.source,
+            'observation_size': self._networks.observation_size,
+            'action_size': self._networks.action_size,
+            'samples': self.metadata.get('total_samples', self.metadata.get('samples'))}
 
   def _policy_step(self, params, observation, first, state, key,
                    deterministic):
@@ -167,45 +191,3 @@ def load_policy(path: str) -> Policy:
   return Policy(networks, jax.tree.map(jnp.asarray, actor_params),
                 statistics.params(config.normalize_observations), config,
                 metadata, path)
-
-
-def load_controller(path: str, deterministic: bool = True, seed: int = 0,
-                    blind: Optional[str] = None):
-  """Builds a `Controller` from a checkpoint written by `agents.train`.
-
-  A residual controller's checkpoint (one trained with `--blind`) gives the
-  composition of its frozen blind controller and the residual instead
-  (`agents.residual.ResidualController`, the same interface); `blind` then
-  says where the blind checkpoint is, if not at the path its metadata
-  records. A controller directory with a standing skill (`agents/standing.py`:
-  DIR/standing.json) gives a `StandWalkController`; a turning skill
-  (`agents/turning.py`: DIR/turning.json) puts a `TurnWalkController` around
-  that, and a heading hold (`agents/heading_hold.py`: DIR/heading_hold.json)
-  wraps the whole.
-  """
-  policy = load_policy(path)
-  controller = Controller(policy.networks, policy.params, policy.normalizer,
-                          policy.config, policy.metadata, deterministic, seed)
-  if 'blind' in policy.metadata:
-    from agents import residual  # pylint: disable=g-import-not-at-top
-    return residual.compose_controller(controller, policy.path, blind)
-  if os.path.isdir(path):
-    from agents import heading_hold  # pylint: disable=g-import-not-at-top
-    from agents import standing  # pylint: disable=g-import-not-at-top
-    from agents import turning  # pylint: disable=g-import-not-at-top
-    manifest = standing.read_manifest(path)
-    if manifest is not None:
-      stand = load_policy(manifest['path'])
-      controller = standing.StandWalkController(
-          controller, Controller(stand.networks, stand.params, stand.normalizer, stand.config,
-                                 stand.metadata, deterministic, seed), manifest)
-    manifest = standing.read_manifest(path, turning.SKILL)
-    if manifest is not None:
-      turn = load_policy(manifest['path'])
-      controller = turning.TurnWalkController(
-          controller, Controller(turn.networks, turn.params, turn.normalizer, turn.config,
-                                 turn.metadata, deterministic, seed), manifest)
-    gains = heading_hold.read_manifest(path)
-    if gains is not None:
-      controller = heading_hold.HeadingHoldController(controller, gains)
-  return controller

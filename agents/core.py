@@ -57,3 +57,76 @@ class Learner(VariableSource, Saveable):
   @abc.abstractmethod
   def step(self, *args, **kwargs) -> dict[str, float]:
     """Runs one learning step and returns its metrics."""
+
+
+class Controller(abc.ABC):
+  """A controller as protocols, evaluation and demos drive it: one dm_env
+  time step at a time, no batching, no learning.
+
+  Every part of a composed controller (a policy network, a skill switch, a
+  feedback wrapper, a residual on its base) is one; `agents.composition`
+  builds them from a directory's controller.json.
+  """
+
+  @abc.abstractmethod
+  def reset(self) -> None:
+    """Forgets the past: the next action starts an episode."""
+
+  @abc.abstractmethod
+  def act(self, timestep: dm_env.TimeStep) -> Any:
+    """The action for this time step."""
+
+  @property
+  @abc.abstractmethod
+  def observation_names(self) -> list:
+    """The observations it reads, by name (a dict observation may hold more)."""
+
+  @property
+  def task_options(self) -> dict:
+    """The task options those observations imply (`cassie_suite.load`'s,
+    e.g. {'observe_velocity': True}); {} when the defaults give them."""
+    return {}
+
+  @property
+  def task_name(self) -> str:
+    """The cassie_suite task whose observations it reads."""
+    return 'blind'
+
+  @abc.abstractmethod
+  def describe(self) -> dict:
+    """What it is, as JSON data: its kind and its parts."""
+
+
+class Wrapper(Controller):
+  """A controller around others; `parts` are reset with it and what they
+  read and need is what it reads and needs (the forwarding, written once)."""
+
+  def __init__(self, *parts: Controller):
+    self.parts = parts
+
+  def reset(self) -> None:
+    for part in self.parts:
+      part.reset()
+
+  @property
+  def observation_names(self) -> list:
+    return list(dict.fromkeys(n for p in self.parts for n in p.observation_names))
+
+  @property
+  def task_options(self) -> dict:
+    options = {}
+    for part in self.parts:
+      for name, value in part.task_options.items():
+        if name in options and options[name] != value:
+          raise ValueError(f'parts of {type(self).__name__} need {name}={options[name]!r} '
+                           f'and {name}={value!r}: they cannot run on one task')
+        options[name] = value
+    return options
+
+  @property
+  def task_name(self) -> str:
+    return self.parts[0].task_name
+
+  @property
+  def deterministic(self) -> bool:
+    return all(getattr(p, 'deterministic', True) for p in self.parts)

@@ -52,7 +52,9 @@ class EnvironmentLoop:
       episodes that ended, their count, steps per second (overall and for
       collection alone), seconds in environment, policy and learner, and,
       where the tasks tell them, `end_reasons` (counts over the episodes
-      that ended) and `reward_terms` (each term's mean per step).
+      that ended), `reward_terms` (each term's mean per step) and, on test
+      apparatus, `success` (crossings per terrain and difficulty bin:
+      `episode_statistics`).
     """
     env, actor = self._environment, self._actor
     env_seconds = policy_seconds = learner_seconds = 0.0
@@ -107,6 +109,7 @@ class EnvironmentLoop:
         # How the episodes that ended, ended; each reward term's mean per step.
         'end_reasons': statistics['end_reasons'],
         'reward_terms': statistics['reward_terms'],
+        'success': statistics['success'],
     }
     self._logger.write(result)
     return result

@@ -4,7 +4,8 @@
 
 Runs the deterministic policy (a) at the study's test command, 0.8 m/s
 straight ahead, for `--episodes` seeds of `--seconds` each, and (b) over
-bins of the standard command range and on a zero command. Prints a table
+bins of the standard command range, straight at 0.4 and 1.2 m/s, and on a
+zero command. Prints a table
 and writes DIR/evaluation.json.
 
 Figures per episode (defined here once; summaries average them and give
@@ -38,6 +39,8 @@ TEST_COMMAND = (0.8, 0.0, 0.0)
 # footfall thresholds (about 15% and 6% of body weight).
 TOUCHDOWN_N, LIFTOFF_N = 50.0, 20.0
 FORWARD_BINS = ((-0.5, 0.0), (0.0, 0.5), (0.5, 1.0), (1.0, 1.5))
+# Straight commands at other speeds: does it follow a speed command?
+STRAIGHT_SPEEDS = (0.4, 1.2)
 
 
 def run_episode(controller, command, seconds, seed):
@@ -122,6 +125,10 @@ def evaluate(controller, episodes=100, seconds=20.0, bin_episodes=5, bin_seconds
       command = (rng.uniform(low, high), rng.uniform(-0.3, 0.3), rng.uniform(-0.4, 0.4))
       eps.append(run_episode(controller, command, bin_seconds, seed + 10_000 + len(bins) * 100 + i))
     bins[f"forward {low:+.1f}..{high:+.1f}"] = summarise(eps)
+  for k, speed in enumerate(STRAIGHT_SPEEDS):
+    bins[f"straight {speed:.1f} m/s"] = summarise([
+        run_episode(controller, (speed, 0.0, 0.0), bin_seconds, seed + 30_000 + 100 * k + i)
+        for i in range(bin_episodes)])
   stand = [run_episode(controller, (0.0, 0.0, 0.0), bin_seconds, seed + 20_000 + i)
            for i in range(bin_episodes)]
   bins["zero command"] = summarise(stand)
@@ -149,34 +156,42 @@ def format_table(result):
 def main(argv=None):
   parser = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
-  parser.add_argument("controller", help="a controller directory (e.g. controllers/blind)")
+  parser.add_argument("controller", help="a controller directory (e.g. controllers/blind), "
+                      "or python:package.module:factory for an outside controller")
+  parser.add_argument("--out", default=None,
+                      help="where evaluation.json goes (default: the controller directory; "
+                           "needed for an outside controller)")
   parser.add_argument("--episodes", type=int, default=100)
   parser.add_argument("--seconds", type=float, default=20.0)
   parser.add_argument("--bin-episodes", type=int, default=5)
   parser.add_argument("--seed", type=int, default=0)
   args = parser.parse_args(argv)
-  if not os.path.isdir(args.controller):
+  outside = args.controller.startswith("python:")
+  if not outside and not os.path.isdir(args.controller):
     parser.error(f"no controller directory at {args.controller!r}")
+  if outside and args.out is None:
+    parser.error("an outside controller has no directory: say where evaluation.json goes "
+                 "with --out DIR")
   # The checkpoint loader; imported here so the module stays light.
   import agents  # pylint: disable=g-import-not-at-top
-  from agents import checkpoint  # pylint: disable=g-import-not-at-top
-  controller = agents.load_controller(args.controller)
+  from agents import checkpoint, composition  # pylint: disable=g-import-not-at-top
+  try:
+    controller = agents.load_controller(args.controller)
+  except (checkpoint.CheckpointError, ValueError) as error:
+    parser.error(str(error))
   result = evaluate(controller, args.episodes, args.seconds, args.bin_episodes, seed=args.seed,
                     log=lambda m: print(m, file=sys.stderr))
   print(format_table(result))
-  # Which checkpoint these figures are of.
-  result["checkpoint_sha256"] = checkpoint.file_sha256(
-      os.path.join(args.controller, agents.CHECKPOINT_NAME))
-  standing = (controller.metadata or {}).get("standing")
-  if standing:  # a standing skill ran the episodes that start on a zero command
-    result["standing_sha256"] = standing["sha256"]
-  turning = (controller.metadata or {}).get("turning")
-  if turning:  # the turning skill ran the episodes with a turn command
-    result["turning_sha256"] = turning["sha256"]
-  hold = (controller.metadata or {}).get("heading_hold")
-  if hold:  # the gains of the feedback that kept straight episodes on their line
-    result["heading_hold"] = hold
-  path = os.path.join(args.controller, "evaluation.json")
+  # Which controller these figures are of: its composition and checksum.
+  result["controller"] = args.controller
+  if not outside:
+    result["controller_sha256"] = composition.checksum(args.controller)
+  describe = getattr(controller, "describe", None)
+  if callable(describe):
+    result["composition"] = describe()
+  out = args.out or args.controller
+  os.makedirs(out, exist_ok=True)
+  path = os.path.join(out, "evaluation.json")
   tmp = path + ".tmp"
   with open(tmp, "w") as f:
     json.dump(result, f, indent=1)

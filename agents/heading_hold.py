@@ -5,7 +5,7 @@ Why: the shipped walking policy crabs. Straight ahead at 0.8 m/s it moves
 sideways at a steady 0.03-0.06 m/s with a yaw error of only 1-2 degrees,
 the mark of its asymmetric gait, and drifts up to 1.1 m in 20 s; no reward
 shaping, mirror cost or pelvis-velocity input tried in training straightened
-it (BUILD_NOTES, stages 10-27). The robot's state estimator reports the
+it (docs/training_log.md, stages 10-27). The robot's state estimator reports the
 pelvis velocity, so the fix is a feedback loop on it, outside the network:
 
 - the sideways velocity off the commanded heading (the task option
@@ -21,25 +21,22 @@ The hold acts only while the command is straight (forward non-zero, lateral
 and turn zero) and starts afresh whenever the command changes; on any other
 command the wrapped controller sees its observation unchanged.
 
-Layout: DIR/heading_hold.json {"velocity_gain": ..., "offset_gain": ...,
-"window_steps": ..., "max_trim": ...}; `agents.load_controller(DIR)` wraps
-the directory's controller in it.
+In a controller.json: {"kind": "heading_hold", "inner": ..., "gains":
+{"velocity_gain": ..., "offset_gain": ..., "window_steps": ..., "max_trim": ...}}
+(`agents.composition`).
 """
 
 import collections
 import collections.abc
 import dataclasses
-import json
 import math
-import os
 
 import numpy as np
 
-from agents import checkpoint
+from agents import core
 from cassie_suite.tasks.walking import CONTROL_TIMESTEP
 from cassie_suite.walkers import cassie as cassie_lib
 
-MANIFEST = 'heading_hold.json'
 VELOCITY = 'walker/heading_frame_velocity'
 
 
@@ -88,8 +85,8 @@ def _straight(command):
   return command[0] != 0 and command[1] == 0 and command[2] == 0
 
 
-class HeadingHoldController:
-  """Wraps a controller (reset(), act(timestep)) in the heading hold.
+class HeadingHoldController(core.Wrapper):
+  """Wraps a controller in the heading hold.
 
   Attributes:
     inner: the wrapped controller.
@@ -97,31 +94,27 @@ class HeadingHoldController:
     trim: the heading trim given at the last step (rad).
   """
 
-  def __init__(self, inner, gains=Gains(), manifest=None):
+  def __init__(self, inner, gains=Gains()):
+    super().__init__(inner)
     self.inner = inner
     self.gains = gains
-    self._manifest = dict(manifest or dataclasses.asdict(gains))
     self.reset()
 
   @property
-  def config(self):
-    return self.inner.config
-
-  @property
-  def metadata(self) -> dict:
-    return dict(self.inner.metadata, heading_hold=self._manifest)
-
-  @property
-  def deterministic(self) -> bool:
-    return self.inner.deterministic
+  def observation_names(self) -> list:
+    # The hold reads the pelvis velocity, whether or not the policy does.
+    return list(dict.fromkeys(super().observation_names + ['command', VELOCITY]))
 
   @property
   def task_options(self) -> dict:
-    # The hold reads the pelvis velocity, whether or not the policy does.
-    return {**self.inner.task_options, 'observe_velocity': True}
+    return {**super().task_options, 'observe_velocity': True}
+
+  def describe(self) -> dict:
+    return {'kind': 'heading_hold', 'gains': dataclasses.asdict(self.gains),
+            'inner': self.inner.describe()}
 
   def reset(self) -> None:
-    self.inner.reset()
+    super().reset()
     self._restart(None)
 
   def _restart(self, command):
@@ -153,26 +146,3 @@ class HeadingHoldController:
       state[:4] = cassie_lib.quat_multiply(cassie_lib.yaw_quaternion(self.trim), state[:4])
       observation['walker/robot_state'] = state
     return self.inner.act(timestep._replace(observation=observation))
-
-
-def read_manifest(directory):
-  """The heading hold's gains of a controller directory, or None if it has none."""
-  path = os.path.join(directory, MANIFEST)
-  if not os.path.exists(path):
-    return None
-  try:
-    with open(path) as f:
-      spec = json.load(f)
-    return Gains.from_dict(spec)
-  except (OSError, ValueError, TypeError) as error:
-    raise checkpoint.CheckpointError(f'{path}: not a usable heading hold ({error})') from error
-
-
-def attach(directory, gains=Gains()):
-  """Writes DIR/heading_hold.json for `gains`; returns its contents."""
-  spec = dataclasses.asdict(gains)
-  path = os.path.join(directory, MANIFEST)
-  with open(path + '.tmp', 'w') as f:
-    json.dump(spec, f, indent=1)
-  os.replace(path + '.tmp', path)
-  return spec

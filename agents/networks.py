@@ -81,7 +81,7 @@ def _actor_fn(inputs, first, state, *, action_size, config, residual):
 def _critic_fn(inputs, first, state, *, config):
   core = make_core(config.core, config.critic_hidden_sizes)
   features, state = unroll(core, inputs, first, state)
-  value = hk.Linear(1, name='value')(features)
+  value = hk.Linear(1, name='value')(features) * config.value_scale
   return jnp.squeeze(value, axis=-1), state
 
 

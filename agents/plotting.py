@@ -46,3 +46,57 @@ def plot_learning_curve(csv_path: str, png_path: str, title: str = '',
   figure.tight_layout()
   figure.savefig(png_path, dpi=100)
   plt.close(figure)
+
+
+def read_success(episodes_path: str) -> dict:
+  """{terrain: (samples, rate per iteration, [rate per difficulty bin per
+  iteration])} from a run's episodes.jsonl ('success' entries)."""
+  import json  # pylint: disable=import-outside-toplevel
+  curves = {}
+  with open(episodes_path) as f:
+    for line in f:
+      try:
+        record = json.loads(line)
+      except json.JSONDecodeError:
+        continue  # a line torn by a crash
+      for terrain, entry in (record.get('success') or {}).items():
+        samples, rates, bins = curves.setdefault(terrain, ([], [], []))
+        samples.append(record['samples'])
+        rates.append(math.nan if entry['rate'] is None else entry['rate'])
+        bins.append([c / n if n else math.nan for n, c in entry['bins']])
+  return curves
+
+
+def plot_success_curve(episodes_path: str, png_path: str, title: str = '',
+                       smooth: int = 5) -> bool:
+  """Training crossings per terrain against samples (a moving mean over
+  `smooth` iterations), and per difficulty bin; False if none recorded."""
+  curves = read_success(episodes_path)
+  if not curves:
+    return False
+  figure, axes = plt.subplots(len(curves), 1, figsize=(7, 2.6 * len(curves) + 0.6),
+                              sharex=True, squeeze=False)
+
+  def moving(values):
+    out = []
+    for i in range(len(values)):
+      window = [v for v in values[max(0, i - smooth + 1):i + 1] if not math.isnan(v)]
+      out.append(sum(window) / len(window) if window else math.nan)
+    return out
+
+  for axis, (terrain, (samples, rates, bins)) in zip(axes[:, 0], sorted(curves.items())):
+    axis.plot(samples, moving(rates), color='black', linewidth=2, label='all')
+    for b in range(len(bins[0])):
+      low, high = b / len(bins[0]), (b + 1) / len(bins[0])
+      axis.plot(samples, moving([row[b] for row in bins]), linewidth=1,
+                label=f'difficulty {low:.1f}-{high:.1f}')
+    axis.set_ylim(-0.05, 1.05)
+    axis.set_ylabel(f'{terrain}: crossed')
+    axis.grid(alpha=0.3)
+  axes[0, 0].legend(fontsize=7, ncol=3, loc='lower left')
+  axes[0, 0].set_title(title or 'training crossings')
+  axes[-1, 0].set_xlabel('samples (control steps)')
+  figure.tight_layout()
+  figure.savefig(png_path, dpi=100)
+  plt.close(figure)
+  return True

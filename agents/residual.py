@@ -24,16 +24,21 @@ epoch and storing its state at every chunk start. The mirror loss, likewise,
 is the residual's: the part being learnt (the blind controller was trained
 with its own).
 
-A residual run's checkpoints record the blind controller in their metadata
-('blind': the path as given, its absolute path, and the SHA-256 of the
-checkpoint file); `agents.load_controller` rebuilds the composition from
-that and refuses a blind checkpoint that is missing or has changed.
+The base is named explicitly: a checkpoint file (the bare network), or a
+controller directory whose controller.json is one network (an imported one
+included, its input adapter folded in: `agents.imported`). A stack of
+skills or a feedback wrapper cannot be run inside the jitted acting step,
+so a directory holding one is refused rather than silently reduced to its
+first network. A residual run's checkpoints record the base in their
+metadata ('blind': the path as given, its absolute path, and its checksum);
+`agents.composition` loads the base (`load_frozen_base`), rebuilds a
+controller from the record and refuses a base that is missing or has
+changed (`recorded_base`).
 """
 
 import collections
 import dataclasses
-import os
-from typing import Mapping, Optional, Sequence
+from typing import Mapping, Sequence
 
 import dm_env
 import jax.numpy as jnp
@@ -41,8 +46,8 @@ import numpy as np
 
 from agents import checkpoint
 from agents import controller as controller_lib
+from agents import core
 from agents import normalization
-from agents import observations
 
 
 def observation_indices(names_and_sizes: Sequence, layout: Mapping[str, int],
@@ -75,7 +80,8 @@ def observation_indices(names_and_sizes: Sequence, layout: Mapping[str, int],
   return np.concatenate(parts).astype(np.int32)
 
 
-def _blind_layout(metadata: dict, source: str) -> list:
+def blind_layout(metadata: dict, source: str) -> list:
+  """The (name, size) pairs a base network reads; refuses a residual or none."""
   layout = metadata.get('observation_layout')
   if not layout:
     raise checkpoint.CheckpointError(
@@ -135,146 +141,51 @@ class FrozenBlind:
 
   def record(self) -> dict:
     """What a residual checkpoint's metadata keeps of it ('blind')."""
-    return {'path': self.path, 'absolute_path': os.path.abspath(self.path),
-            'sha256': self.sha256}
+    # The path as given (relative to where training ran), never the
+    # machine's absolute path: checkpoints are shipped and committed.
+    return {'path': self.path, 'sha256': self.sha256}
 
 
-def load_blind(path: str, layout: Mapping[str, int],
-               action_size: int) -> FrozenBlind:
-  """Loads a blind controller to sit under a residual on a task.
+class ResidualController(core.Wrapper):
+  """What a residual checkpoint stands for: act = base + residual.
 
-  Args:
-    path: its checkpoint file or run directory.
-    layout: the task's observation layout, {name: size} in order.
-    action_size: the task's action size (at least the blind controller's).
-
-  Raises:
-    CheckpointError: naming the file, when it is missing, unreadable or does
-      not fit the task.
-  """
-  path = os.path.normpath(controller_lib.resolve_checkpoint_path(path))
-  sha256 = checkpoint.file_sha256(path)
-  policy = controller_lib.load_policy(path)
-  indices = observation_indices(_blind_layout(policy.metadata, path), layout,
-                                path)
-  if policy.networks.action_size > action_size:
-    raise checkpoint.CheckpointError(
-        f'{path}: the blind controller has {policy.networks.action_size} '
-        f'actions, the task only {action_size}')
-  return FrozenBlind(policy, path, sha256, indices, action_size)
-
-
-def recorded_blind(metadata: dict, source: str,
-                   override: Optional[str] = None) -> str:
-  """The blind checkpoint file a residual checkpoint sits on, verified.
-
-  Args:
-    metadata: the residual checkpoint's metadata.
-    source: the residual checkpoint, for messages.
-    override: where the blind checkpoint is now, instead of the recorded
-      path (its checksum must still match).
-
-  Returns:
-    The blind checkpoint file: the recorded path (relative to the current
-    directory if relative), else the recorded absolute path.
-
-  Raises:
-    CheckpointError: the blind checkpoint is missing, or its checksum is not
-      the recorded one; the message names the file(s).
-  """
-  record = metadata.get('blind') or {}
-  if 'sha256' not in record or 'path' not in record:
-    raise checkpoint.CheckpointError(
-        f'{source}: metadata "blind" lacks path or sha256: {record!r}')
-  candidates = ([override] if override else
-                [record['path'], record.get('absolute_path', record['path'])])
-  files = list(dict.fromkeys(
-      os.path.normpath(controller_lib.resolve_checkpoint_path(c))
-      for c in candidates))
-  found = next((f for f in files if os.path.isfile(f)), None)
-  if found is None:
-    raise checkpoint.CheckpointError(
-        f'{source}: its blind controller is missing: no checkpoint file at '
-        f'{" or ".join(files)} (sha256 {record["sha256"]}); say where it is '
-        'with --blind or load_controller(..., blind=PATH)')
-  sha256 = checkpoint.file_sha256(found)
-  if sha256 != record['sha256']:
-    raise checkpoint.CheckpointError(
-        f'{source}: its blind controller {found} has changed: sha256 '
-        f'{sha256}, the residual was trained on {record["sha256"]}')
-  return found
-
-
-class ResidualController:
-  """What a residual checkpoint stands for: act = blind + residual.
-
-  Both LSTM states are zeroed together, by `reset()` or at a FIRST step.
-  The blind controller acts with its mean on the values of its own
-  observation names; `deterministic` applies to the residual.
+  Both are reset together, by `reset()` or at a FIRST step. The base acts
+  with its mean on the values of its own observation names;
+  `deterministic` applies to the residual.
   """
 
-  def __init__(self, blind: controller_lib.Controller,
-               residual: controller_lib.Controller, indices: np.ndarray):
-    self.blind = blind
+  def __init__(self, base: core.Controller,
+               residual: controller_lib.NetworkController, action_size: int):
+    super().__init__(base, residual)
+    self.task_options  # pylint: disable=pointless-statement  # refuses a conflict now
+    self.base = base
     self.residual = residual
-    self._names = [name for name, _ in blind.metadata['observation_layout']]
-    self._indices = indices
-    self._padding = (int(residual.metadata['action_size'])
-                     - int(blind.metadata['action_size']))
+    self._action_size = int(action_size)
 
   @property
-  def config(self):
-    return self.residual.config
-
-  @property
-  def metadata(self) -> dict:
-    return self.residual.metadata
+  def task_name(self) -> str:
+    return self.residual.task_name
 
   @property
   def deterministic(self) -> bool:
     return self.residual.deterministic
 
-  @property
-  def task_options(self) -> dict:
-    return {**self.blind.task_options, **self.residual.task_options}
+  def describe(self) -> dict:
+    return {'kind': 'residual', 'residual': self.residual.describe(),
+            'base': self.base.describe()}
 
-  def reset(self) -> None:
-    self.blind.reset()
-    self.residual.reset()
-
-  def blind_timestep(self, timestep: dm_env.TimeStep) -> dm_env.TimeStep:
-    """The time step as the blind controller sees it (its names only)."""
+  def base_timestep(self, timestep: dm_env.TimeStep) -> dm_env.TimeStep:
+    """The time step as the base sees it (its names only)."""
     obs = timestep.observation
-    if isinstance(obs, Mapping):
-      obs = collections.OrderedDict((name, obs[name]) for name in self._names)
-    else:
-      obs = observations.flatten_observation(obs)[self._indices]
-    return timestep._replace(observation=obs)
+    if not isinstance(obs, Mapping):
+      raise ValueError('a residual controller needs a dict observation')
+    return timestep._replace(observation=collections.OrderedDict(
+        (name, obs[name]) for name in self.base.observation_names))
 
   def act(self, timestep: dm_env.TimeStep) -> np.ndarray:
     residual = self.residual.act(timestep)  # Checks the layout first.
-    blind = self.blind.act(self.blind_timestep(timestep))
+    base = np.asarray(self.base.act(self.base_timestep(timestep)), np.float32)
     # In float32, as the batched actor adds them.
-    action = (np.pad(blind.astype(np.float32), (0, self._padding))
+    action = (np.pad(base, (0, self._action_size - base.shape[0]))
               + residual.astype(np.float32))
     return action.astype(np.float64)
-
-
-def compose_controller(residual: controller_lib.Controller, source: str,
-                       blind: Optional[str] = None) -> ResidualController:
-  """The composition for a residual checkpoint's controller.
-
-  Args:
-    residual: the residual's own controller (its checkpoint's actor).
-    source: the residual checkpoint file.
-    blind: where the blind checkpoint is, if not where it was recorded.
-  """
-  blind_path = recorded_blind(residual.metadata, source, blind)
-  blind_controller = controller_lib.load_controller(blind_path)
-  layout = collections.OrderedDict(
-      (name, int(size)) for name, size in residual.metadata[
-          'observation_layout'])
-  indices = observation_indices(
-      _blind_layout(blind_controller.metadata, blind_path), layout,
-      blind_path)
-  return ResidualController(blind_controller, residual, indices)

@@ -10,8 +10,9 @@ learning_curve.png beside it, episodes.jsonl (per iteration: how episodes
 ended and each reward term's mean per step), checkpoint.npz (every few
 minutes and at the end) and eval.json (a short deterministic evaluation at
 the end). `--resume`
-continues from checkpoint.npz; with the same seed the result is the same as
-an uninterrupted run. `--blind` trains a residual controller on a frozen
+continues from checkpoint.npz with the task options it recorded (an --env
+given must repeat them); with the same seed the result is the same as an
+uninterrupted run. `--blind` trains a residual controller on a frozen
 blind controller (`agents.residual`); a resumed residual run finds its blind
 controller where the checkpoint recorded it unless --blind says otherwise.
 `--init-from` starts a new run (a curriculum stage, with its own --env and
@@ -159,6 +160,10 @@ def make_parser() -> argparse.ArgumentParser:
                            'updates are full-size sign steps)')
   parser.add_argument('--checkpoint-minutes', type=float, default=5.0,
                       help='minutes between checkpoints (default 5)')
+  parser.add_argument('--snapshot-every', type=_parse_samples, default=None,
+                      metavar='SAMPLES',
+                      help='keep a checkpoint in WORKDIR/snapshots/ every this many '
+                           'samples (e.g. 2.5e5)')
   parser.add_argument('--eval-episodes', type=_non_negative_int, default=3,
                       help='deterministic evaluation episodes at the end')
   parser.add_argument('--no-progress', action='store_true',
@@ -173,10 +178,9 @@ def with_interface_of(blind: str, overrides: dict) -> dict:
   what it was trained on (e.g. `observe_velocity`); --env may repeat such
   an option but not contradict it.
   """
-  from agents import checkpoint  # pylint: disable=g-import-not-at-top
+  from agents import composition  # pylint: disable=g-import-not-at-top
   from agents import controller as controller_lib  # pylint: disable=g-import-not-at-top
-  options = controller_lib.task_options_of(checkpoint.read_metadata(
-      controller_lib.resolve_checkpoint_path(blind)))
+  options = controller_lib.task_options_of(composition.base_policy(blind).metadata)
   for name, value in options.items():
     if name in overrides and overrides[name] != value:
       raise ValueError(f'--env {name}={overrides[name]!r}: the blind controller '
@@ -191,7 +195,7 @@ def main(argv=None) -> int:
   os.environ.setdefault('MUJOCO_GL', 'disable')
   # pylint: disable=g-import-not-at-top
   from agents import checkpoint
-  from agents import residual
+  from agents import composition
   from agents import training
   try:
     import cassie_suite
@@ -213,12 +217,13 @@ def main(argv=None) -> int:
                  'keeps its optimiser; a first stage has a fresh one)')
   try:
     if args.resume:
+      # An assisted run cannot resume: the hand fades with each
+      # environment's own step count, which the checkpoint does not hold.
+      assisted_error = ('--resume cannot continue a run with --env assistance '
+                        '(its fade restarts with the environments); start a new '
+                        'stage from the checkpoint with --init-from instead')
       if overrides.get('assistance') is not None:
-        # The hand fades with each environment's own step count, which the
-        # checkpoint does not hold: a resumed run would restart the fade.
-        parser.error('--resume cannot continue a run with --env assistance '
-                     '(its fade restarts with the environments); start a new '
-                     'stage from the checkpoint with --init-from instead')
+        parser.error(assisted_error)
       if args.init_from:
         parser.error('--init-from starts a new run; it cannot be combined '
                      'with --resume')
@@ -227,10 +232,15 @@ def main(argv=None) -> int:
                      'comes from the checkpoint')
       metadata = checkpoint.read_metadata(checkpoint_path)
       config = config_lib.PPOConfig.from_dict(metadata['config'])
+      if not args.env:  # the run's own task options, as recorded
+        overrides = {k: tuple(v) if isinstance(v, list) else v
+                     for k, v in (metadata.get('task_overrides') or {}).items()}
+      if overrides.get('assistance') is not None:
+        parser.error(assisted_error)
       if seed is None:
         seed = int(metadata['seed'])
       if 'blind' in metadata:
-        blind = residual.recorded_blind(metadata, checkpoint_path, blind)
+        blind = composition.recorded_base(metadata, checkpoint_path, blind)
     elif args.init_from:
       # A stage continues its source's settings; --set says what changes.
       from agents import controller as controller_lib
@@ -259,7 +269,7 @@ def main(argv=None) -> int:
         checkpoint_interval_seconds=60.0 * args.checkpoint_minutes,
         eval_episodes=args.eval_episodes, show_progress=not args.no_progress,
         task_overrides=overrides, blind=blind, init_from=args.init_from,
-        fresh_optimizer=args.fresh_optimizer)
+        fresh_optimizer=args.fresh_optimizer, snapshot_samples=args.snapshot_every)
   except (FileExistsError, FileNotFoundError,
           checkpoint.CheckpointError) as error:
     print(f'error: {error}', file=sys.stderr)

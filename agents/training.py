@@ -25,17 +25,21 @@ from agents import new_inputs
 from agents import observations
 from agents import plotting
 from agents import progress as progress_lib
-from agents import residual
+from agents import composition
 from agents import vector_env
 from agents.ppo import agent as agent_lib
 from agents.ppo import config as config_lib
 
 METRICS_NAME = 'metrics.csv'
 CURVE_NAME = 'learning_curve.png'
+SUCCESS_CURVE_NAME = 'success_curve.png'
 EVAL_NAME = 'eval.json'
 # One JSON line per iteration: how its episodes ended and what each reward
 # term paid per step (where the task tells them).
 EPISODES_NAME = 'episodes.jsonl'
+# Kept checkpoints at fixed sample counts (`snapshot_samples`), for testing
+# a controller at several points of its training.
+SNAPSHOT_DIR = 'snapshots'
 
 METRIC_FIELDS = (
     'iteration', 'samples', 'elapsed_seconds', 'episode_return',
@@ -89,7 +93,7 @@ def warm_start(learner, path: str, observation_size: int, action_size: int,
   Adam's first updates are sign steps of the full learning rate on every
   weight (its second-moment estimate is one gradient squared), and on a
   trained gait at a small exploration std they broke it within a few
-  iterations (BUILD_NOTES, stage 20). The learning rate itself is the
+  iterations (docs/training_log.md, stage 20). The learning rate itself is the
   config's, not the source's.
 
   With `layout` (this run's observation, (name, size) pairs), the source's
@@ -172,7 +176,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
           task_overrides: Optional[dict] = None,
           blind: Optional[str] = None,
           init_from: Optional[str] = None,
-          fresh_optimizer: bool = False) -> dict:
+          fresh_optimizer: bool = False,
+          snapshot_samples: Optional[int] = None) -> dict:
   """Runs (or resumes) training; returns the final evaluation summary.
 
   Args:
@@ -203,6 +208,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
       checkpoints. Not with `resume`.
     fresh_optimizer: with `init_from`, start Adam afresh instead of
       carrying the source's moment estimates over.
+    snapshot_samples: keep a checkpoint in workdir/snapshots/SAMPLES.npz
+      at the first iteration past each multiple of this many samples.
   """
   task_overrides = dict(task_overrides or {})
   config.validate()
@@ -233,7 +240,7 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   if callable(close):
     close()
 
-  frozen = (residual.load_blind(blind, layout, action_size)
+  frozen = (composition.load_frozen_base(blind, layout, action_size)
             if blind is not None else None)
   agent = agent_lib.make_agent(config, observation_size, action_size, seed,
                                mirror_maps, frozen)
@@ -279,8 +286,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
                                   initial=start_iteration * per_iteration)
          if show_progress else None)
 
-  def save_checkpoint():
-    checkpoint.save(checkpoint_path, agent.learner.save(), {
+  def save_checkpoint(path=checkpoint_path):
+    checkpoint.save(path, agent.learner.save(), {
         'task': task, 'task_overrides': task_overrides,
         'config': config.to_dict(), 'seed': seed,
         'samples': agent.learner.iteration * per_iteration,
@@ -294,9 +301,14 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
         **({'init_from': stage,
             'total_samples': agent.learner.iteration * per_iteration
                              + stage['total_samples']} if stage else {})})
+    if path != checkpoint_path:
+      return
     plotting.plot_learning_curve(
         metrics_path, os.path.join(workdir, CURVE_NAME),
         title=f'{task} (seed {seed})')
+    if os.path.exists(episodes_path):
+      plotting.plot_success_curve(episodes_path, os.path.join(workdir, SUCCESS_CURVE_NAME),
+                                  title=f'{task} (seed {seed}): training episodes crossed')
 
   started = time.perf_counter()
   environments = vector_env.make_batched_environment(
@@ -323,7 +335,11 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
         with open(episodes_path, 'a') as f:
           f.write(json.dumps({'iteration': iteration + 1, 'samples': row['samples'],
                               'end_reasons': result['end_reasons'],
+                              'success': result.get('success') or {},
                               'reward_terms': result['reward_terms']}) + '\n')
+      if snapshot_samples and (row['samples'] // snapshot_samples
+                               > (row['samples'] - per_iteration) // snapshot_samples):
+        save_checkpoint(os.path.join(workdir, SNAPSHOT_DIR, f'{row["samples"]}.npz'))
       if bar:
         bar.set_results(result['episode_return'], result['episode_length'])
         bar.update((iteration + 1) * per_iteration, force=True)
@@ -343,7 +359,7 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   summary = {'task': task, 'seed': seed, 'iterations': agent.learner.iteration,
              'samples': agent.learner.iteration * per_iteration}
   if eval_episodes > 0:
-    controller = controller_lib.load_controller(checkpoint_path)
+    controller = agents.load_controller(checkpoint_path)
     summary['evaluation'] = evaluate(controller, factory, eval_episodes,
                                      seed=10_000 + seed)
     with open(os.path.join(workdir, EVAL_NAME), 'w') as f:

@@ -2,7 +2,7 @@
 
 The shipped walking policy (stage 9) falls within 2-4 s of a turn command;
 a fine-tune of it on turn commands (stage 28) turns, but walks faster and
-off its heading when told to walk straight (BUILD_NOTES, stages 24-29).
+off its heading when told to walk straight (docs/training_log.md, stages 24-29).
 So a controller directory can carry the turning network as a skill:
 
 - while the turn command is non-zero the turning network acts, otherwise
@@ -11,18 +11,18 @@ So a controller directory can carry the turning network as a skill:
   (the hand-over held in 8 of 8 tries of 5 s straight, 5 s turning at
   +-0.3 rad/s, 5 s straight).
 
-Layout: DIR/turning.json names DIR/turning/checkpoint.npz and its sha256
-(`standing.attach(..., skill='turning')` writes both).
+In a controller.json: {"kind": "turn_walk", "straight": ..., "turning": ...}
+(`agents.composition`).
 """
 
 import collections.abc
 
 import numpy as np
 
-SKILL = 'turning'
+from agents import core
 
 
-class TurnWalkController:
+class TurnWalkController(core.Wrapper):
   """The straight walker, with a turning network for turn commands.
 
   Attributes:
@@ -31,41 +31,25 @@ class TurnWalkController:
     mode: 'turn' or 'straight' at the last step.
   """
 
-  def __init__(self, straight, turning, manifest=None):
-    for name in set(straight.task_options) & set(turning.task_options):
-      if straight.task_options[name] != turning.task_options[name]:
-        raise ValueError(f'the turning network runs with {name}={turning.task_options[name]!r}, '
-                         f'the straight one with {straight.task_options[name]!r}')
+  def __init__(self, straight, turning):
+    super().__init__(straight, turning)
+    self.task_options  # pylint: disable=pointless-statement  # refuses a conflict now
     self.straight = straight
     self.turning = turning
-    self._manifest = dict(manifest or {})
     self.mode = None
-
-  @property
-  def config(self):
-    return self.straight.config
-
-  @property
-  def metadata(self) -> dict:
-    return dict(self.straight.metadata, turning=self._manifest)
-
-  @property
-  def deterministic(self) -> bool:
-    return self.straight.deterministic
-
-  @property
-  def task_options(self) -> dict:
-    return {**self.straight.task_options, **self.turning.task_options}
 
   def reset(self) -> None:
-    self.straight.reset()
-    self.turning.reset()
+    super().reset()
     self.mode = None
+
+  def describe(self) -> dict:
+    return {'kind': 'turn_walk', 'straight': self.straight.describe(),
+            'turning': self.turning.describe()}
 
   def act(self, timestep) -> np.ndarray:
     if not isinstance(timestep.observation, collections.abc.Mapping):
       raise ValueError('the turning skill needs a dict observation (it reads the command)')
-    # Each picks its own observations out of the dict (`Controller`).
+    # Each picks its own observations out of the dict (`NetworkController`).
     straight = self.straight.act(timestep)
     turning = self.turning.act(timestep)
     self.mode = 'turn' if timestep.observation['command'][2] != 0 else 'straight'

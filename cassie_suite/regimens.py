@@ -56,3 +56,7 @@ REGIMENS = {
 
 # Task name -> regimen name.
 VISUAL_TASKS = {f"visual_{name}": name for name in REGIMENS}
+# The study's future work: the multi-test regimen with the speed command
+# relaxed (slowing down is free: the task option `slow_down_free`).
+RELAXED_TASKS = {"visual_multi_relaxed": "multi"}
+VISUAL_TASKS.update(RELAXED_TASKS)

@@ -5,6 +5,8 @@
                          (standard, multi, combined, single_{slopes,dropoffs,
                          gaps,bridges}), with the height map and the two
                          clock actions
+  visual_multi_relaxed   the multi-test regimen, slowing down not punished
+                         (`slow_down_free`; the study's future work)
 """
 import numpy as np
 
@@ -22,7 +24,8 @@ ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 
 # Overrides handed to `walking.Walking` as they are (defaults: Walking's).
 _TASK_OPTIONS = ("min_reward", "start", "max_swing_force", "assistance", "deadbands",
-                 "reward_kernels", "velocity_window", "stand_gait", "observe_velocity")
+                 "reward_kernels", "velocity_window", "stand_gait", "observe_velocity",
+                 "approach", "slow_down_free")
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty",
               "command_ranges") + _TASK_OPTIONS
 # Task options that change what a controller is told (its observation), not
@@ -63,6 +66,7 @@ def _check_overrides(name, overrides):
   walking.check_velocity_window(overrides.get("velocity_window"))
   walking.check_stand_gait(overrides.get("stand_gait", False))
   walking.check_observe_velocity(overrides.get("observe_velocity", False))
+  walking.check_approach(overrides.get("approach"))
   min_reward = overrides.get("min_reward")
   if min_reward is not None and not (isinstance(min_reward, (int, float)) and 0 <= min_reward < 1):
     raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")
@@ -102,13 +106,18 @@ def load(name, **overrides):
   (seconds: the velocity terms see a moving average of the pelvis velocity;
   default off, the framework's per-step velocity); stand_gait (True: a
   zero command switches the clock to the standing gait, both feet in
-  stance; default off, the framework's clock always walks). `blind` and any task
+  stance; default off, the framework's clock always walks); approach
+  ({"distance": [lo, hi], "lateral": [lo, hi]}: a test apparatus' episodes
+  start a drawn distance before its near edge, for training; default the
+  origin, 3.5 m before it). `blind` and any task
   given a terrain return a composer.Environment; a visual regimen without a
   terrain returns a `RegimenEnvironment` drawing each episode's terrain.
   """
   _check_overrides(name, overrides)
   seed = overrides.get("random_state", overrides.get("seed"))
   visual = name != "blind"
+  if name in regimens.RELAXED_TASKS:
+    overrides = dict(overrides, slow_down_free=overrides.get("slow_down_free", True))
   kwargs = dict(command=overrides.get("command"), time_limit=overrides.get("time_limit"),
                 visual=visual, command_ranges=overrides.get("command_ranges"),
                 **{k: overrides[k] for k in _TASK_OPTIONS if k in overrides})

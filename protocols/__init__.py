@@ -13,4 +13,12 @@ Modules, in the order data flows through them:
   controllers naming, checksumming and loading the controllers under test.
   manifest    manifest.json: definitions, versions, checksums, runs.
   fake_world  a physics-free stand-in scene, for tests and dry runs.
+Beyond the study:
+  staircase   the infant labs' up-down staircase (`run --procedure staircase`).
+  psychometric  affordance functions: threshold, slope, lapse, bootstrap.
+  analyze     `python -m protocols.analyze`: thresholds.csv and its plot.
+  trajectory  `python -m protocols.trajectory`: staircase thresholds over training snapshots.
+  replay      `python -m protocols.replay`: a recorded trial again, checked, filmed.
+  film        the side camera, video and filmstrip of a replay.
+  carpet      `python -m protocols.carpet`: gait carpets from footfalls.csv.
 """

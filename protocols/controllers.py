@@ -1,10 +1,18 @@
 """Which controllers a run tests, how they are named, checksummed and loaded.
 
-A controller is named by a directory (a trained one, loaded with
-agents.load_controller; its name is the directory's name) or by
-'scripted:NAME' (a controller written here, for tests and dry runs).
-With none given, a run tests every directory in the repository's
-controllers/.
+A controller is named by a directory (a shipped or trained one, loaded with
+agents.load_controller; its name is the directory's name), by
+'python:package.module:factory' (an outside controller: factory() returns
+an object with reset() and act(timestep); its name is the factory's), by
+'scripted:NAME' (a controller written here, for tests and dry runs), or by
+a checkpoint file 'PATH.npz' (a training snapshot: its name is its
+controller's name, '@', and the file's stem, e.g. DIR/snapshots/262144.npz
+is 'DIR@262144'; the controller is the directory above snapshots/, else the
+file's own directory).
+With none given, a run tests every controller directory in the shipped
+controllers: $CASSIE_SUITE_CONTROLLERS if set, else the checkout's
+controllers/ (an installed, non-editable package has no checkout: set the
+variable to a copy of the repository's controllers/).
 """
 import dataclasses
 import hashlib
@@ -13,8 +21,18 @@ import os
 import numpy as np
 
 SCRIPTED_PREFIX = "scripted:"
-DEFAULT_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                           "controllers")
+PYTHON_PREFIX = "python:"
+CHECKPOINT_SUFFIX = ".npz"
+# agents.training.SNAPSHOT_DIR, not imported: naming must not pull in JAX.
+SNAPSHOT_DIR = "snapshots"
+CONTROLLERS_VARIABLE = "CASSIE_SUITE_CONTROLLERS"
+_CHECKOUT_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                             "controllers")
+
+
+def shipped_dir():
+  """Where the shipped controllers are (see the module docstring)."""
+  return os.environ.get(CONTROLLERS_VARIABLE) or _CHECKOUT_DIR
 
 
 class ZeroController:
@@ -45,12 +63,23 @@ class ControllerRef:
 
 
 def checksum(source):
-  """SHA-256 over a directory's files (relative paths and contents, sorted),
-  or over the spec of a scripted controller."""
+  """What a controller is, as a SHA-256: of a controller directory, the files
+  its controller.json composes (agents.composition.checksum: an evaluation
+  report rewritten beside them changes nothing); of any other directory, all
+  its files (relative paths and contents, sorted); of a checkpoint file, its
+  bytes; of a scripted or outside controller, its name."""
   digest = hashlib.sha256()
-  if source.startswith(SCRIPTED_PREFIX):
+  if source.startswith((SCRIPTED_PREFIX, PYTHON_PREFIX)):
     digest.update(source.encode())
     return digest.hexdigest()
+  if os.path.isfile(source):
+    with open(source, "rb") as f:
+      for block in iter(lambda: f.read(1 << 20), b""):
+        digest.update(block)
+    return digest.hexdigest()
+  if os.path.isfile(os.path.join(source, "controller.json")):
+    from agents import composition  # pylint: disable=import-outside-toplevel
+    return composition.checksum(source)
   for root, dirs, files in os.walk(source):
     dirs.sort()
     dirs[:] = [d for d in dirs if not d.startswith(".") and d != "__pycache__"]
@@ -64,19 +93,22 @@ def checksum(source):
   return digest.hexdigest()
 
 
-def resolve(specs=None, default_dir=DEFAULT_DIR):
-  """ControllerRefs for `specs` (list of str), or for every controller in
-  `default_dir` if none are given.
+def resolve(specs=None, default_dir=None):
+  """ControllerRefs for `specs` (list of str), or for every controller
+  directory (one with a controller.json) in `default_dir` (default:
+  `shipped_dir()`) if none are given.
 
   Raises:
-    ValueError: for a missing directory, an unknown scripted controller,
-      a repeated name, or no controllers at all.
+    ValueError: for a missing directory or checkpoint file, an unknown
+      scripted controller, a repeated name, or no controllers at all.
   """
   if not specs:
+    default_dir = default_dir or shipped_dir()
     if not os.path.isdir(default_dir):
-      raise ValueError(f"no controllers given and no directory {default_dir}")
+      raise ValueError(f"no controllers given and no directory {default_dir}; pass "
+                       f"--controllers DIR[,DIR...] or set {CONTROLLERS_VARIABLE}")
     specs = [os.path.join(default_dir, d) for d in sorted(os.listdir(default_dir))
-             if os.path.isdir(os.path.join(default_dir, d)) and not d.startswith((".", "_"))]
+             if os.path.isfile(os.path.join(default_dir, d, "controller.json"))]
     if not specs:
       raise ValueError(f"no controllers given and none shipped in {default_dir}; "
                        "pass --controllers DIR[,DIR...] or scripted:zero")
@@ -88,11 +120,23 @@ def resolve(specs=None, default_dir=DEFAULT_DIR):
         raise ValueError(f"unknown scripted controller {spec!r}; "
                          f"allowed: {[SCRIPTED_PREFIX + n for n in SCRIPTED]}")
       refs.append(ControllerRef(spec, spec, checksum(spec)))
+    elif spec.startswith(PYTHON_PREFIX):
+      entry = spec[len(PYTHON_PREFIX):]
+      if entry.count(":") != 1 or not all(entry.split(":")):
+        raise ValueError(f"an outside controller is named python:package.module:factory, "
+                         f"got {spec!r}")
+      refs.append(ControllerRef(entry.split(":")[1], spec, checksum(spec)))
+    elif spec.endswith(CHECKPOINT_SUFFIX) and not os.path.isdir(spec):
+      path = os.path.abspath(spec)
+      if not os.path.isfile(path):
+        raise ValueError(f"checkpoint file {spec!r} does not exist")
+      refs.append(ControllerRef(checkpoint_name(path), _recorded(path), checksum(path)))
     else:
       path = os.path.abspath(spec)
       if not os.path.isdir(path):
         raise ValueError(f"controller directory {spec!r} does not exist")
-      refs.append(ControllerRef(os.path.basename(path.rstrip(os.sep)), path, checksum(path)))
+      refs.append(ControllerRef(os.path.basename(path.rstrip(os.sep)), _recorded(path),
+                                checksum(path)))
   names = [r.name for r in refs]
   repeated = sorted({n for n in names if names.count(n) > 1})
   if repeated:
@@ -100,8 +144,26 @@ def resolve(specs=None, default_dir=DEFAULT_DIR):
   return refs
 
 
+def _recorded(path):
+  """A controller's path as results record it: relative to the working
+  directory (runs start at the repository's root), so that no machine's
+  absolute path is written into results that are committed."""
+  return os.path.relpath(path)
+
+
+def checkpoint_name(path):
+  """A checkpoint file's controller name: CONTROLLER@STEM (see the module)."""
+  path = os.path.abspath(path)
+  stem = os.path.basename(path)[:-len(CHECKPOINT_SUFFIX)]
+  owner = os.path.dirname(path)
+  if os.path.basename(owner) == SNAPSHOT_DIR:
+    owner = os.path.dirname(owner)
+  return f"{os.path.basename(owner)}@{stem}"
+
+
 def load(ref):
-  """The controller object (reset(), act(timestep)) for a ControllerRef."""
+  """The controller object (reset(), act(timestep)) for a ControllerRef
+  (a directory, checkpoint file or python: entry: agents.load_controller)."""
   if ref.source.startswith(SCRIPTED_PREFIX):
     return SCRIPTED[ref.source[len(SCRIPTED_PREFIX):]]()
   import agents  # pylint: disable=import-outside-toplevel
@@ -109,10 +171,9 @@ def load(ref):
 
 
 def task_name(controller):
-  """The cassie_suite task whose observations the controller expects: the
-  task it was trained on (agents' checkpoint metadata 'task'), else 'blind'."""
-  metadata = getattr(controller, "metadata", None) or {}
-  return getattr(controller, "task_name", None) or metadata.get("task") or "blind"
+  """The cassie_suite task whose observations the controller expects (its
+  `task_name`: agents.core.Controller), else 'blind'."""
+  return getattr(controller, "task_name", None) or "blind"
 
 
 def task_options(controller):

@@ -74,7 +74,7 @@ class FakeScene:
     if self._delay:
       time.sleep(self._delay)
     rng = np.random.default_rng(spec.seed)
-    self._t = 0.0
+    self._t, self._steps_taken = 0.0, 0
     self._x0 = self.apparatus.near_edge_x - spec.start_distance
     self._y = self.apparatus.centre_y + spec.lateral_offset
     self._phase = float(rng.uniform(0.0, STEP_PERIOD))
@@ -106,7 +106,8 @@ class FakeScene:
 
   def step(self, action):
     del action
-    self._t += DT
+    self._steps_taken += 1
+    self._t = trial_lib.control_time(self._steps_taken, DT)
     return dm_env.transition(0.0, {})
 
   def sample(self):

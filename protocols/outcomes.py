@@ -5,8 +5,11 @@ the trial at once):
   fall, 'pelvis_low': the pelvis is less than Criteria.fall_height above the
     support surface directly beneath it (the same 0.6 m as the walking
     task's termination).
-  fall, 'non_foot_contact': a body of the robot other than the feet touches
-    the terrain (the detail names the first such body or geom).
+  fall, 'body_contact': the pelvis, a hip or a thigh touches the terrain
+    (the detail names the geom). Lower-leg contacts (shin, tarsus, heel
+    spring, plantar rod) are stumbles, recorded per trial, not falls; both
+    are defined once, in cassie_suite.tasks.termination, which the walking
+    task's termination in training uses too.
   success, 'crossed': the pelvis is at least Criteria.success_distance
     beyond the far edge of the obstacle region, over the landing, and
     upright (pelvis z axis within Criteria.max_tilt_deg of vertical), within
@@ -21,7 +24,6 @@ Every ending records where and when: time (s), the pelvis's position, and
 the surface under the pelvis.
 """
 import dataclasses
-import math
 
 from cassie_suite.tasks import termination
 
@@ -29,7 +31,7 @@ OUTCOMES = ("success", "fall", "timeout")
 END_REASONS = {
     "crossed": "success",
     "pelvis_low": "fall",
-    "non_foot_contact": "fall",
+    "body_contact": "fall",
     "task_terminated": "fall",
     "time_limit": "timeout",
     "task_time_limit": "timeout",
@@ -39,8 +41,9 @@ END_REASONS = {
 @dataclasses.dataclass(frozen=True)
 class Criteria:
   """Thresholds of the outcome definitions (see the module docstring)."""
-  success_distance: float = 1.0  # m beyond the far edge, over the landing
-  max_tilt_deg: float = 30.0  # upright: pelvis z axis within this of vertical
+  # m beyond the far edge, over the landing (training counts the same).
+  success_distance: float = termination.SUCCESS_DISTANCE
+  max_tilt_deg: float = termination.MAX_TILT_DEG  # upright: pelvis z axis within this
   # m, pelvis above the support beneath it: the walking task's own threshold.
   fall_height: float = termination.MIN_PELVIS_HEIGHT
 
@@ -57,13 +60,13 @@ class State:
     pelvis: (x, y, z) world position (m).
     pelvis_up_z: z component of the pelvis's z axis (cosine of its tilt).
     support_height: z of the support surface directly beneath the pelvis.
-    non_foot_contact: name of a non-foot robot body touching terrain, or ''.
+    body_contact: name of an upper-body geom touching terrain (a fall), or ''.
   """
   time: float
   pelvis: tuple
   pelvis_up_z: float
   support_height: float
-  non_foot_contact: str = ""
+  body_contact: str = ""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,14 +92,14 @@ def judge(state, apparatus, criteria, time_limit):
   x, y, z = state.pelvis
   if z - state.support_height < criteria.fall_height:
     return _ending("pelvis_low", state, apparatus)
-  if state.non_foot_contact:
-    return _ending("non_foot_contact", state, apparatus, state.non_foot_contact)
-  upright = state.pelvis_up_z >= math.cos(math.radians(criteria.max_tilt_deg))
-  beyond = x >= apparatus.far_edge_x + criteria.success_distance
+  if state.body_contact:
+    return _ending("body_contact", state, apparatus, state.body_contact)
+  upright = termination.upright(state.pelvis_up_z, criteria.max_tilt_deg)
+  beyond = termination.beyond_far_edge(x, apparatus.far_edge_x, criteria.success_distance)
   if (beyond and upright and state.time <= time_limit
       and apparatus.surface_at(x, y) == "landing"):
     return _ending("crossed", state, apparatus)
-  # Half a microsecond of slack: times are sums of float control steps.
+  # Half a microsecond of slack: a time is control steps x the timestep.
   if state.time >= time_limit - 5e-7:
     return _ending("time_limit", state, apparatus)
   return None
@@ -112,7 +115,7 @@ def definitions(criteria):
   """The outcome definitions as data, for every run's manifest."""
   return {
       "criteria": criteria.as_dict(),
-      "order": ["pelvis_low", "non_foot_contact", "crossed", "time_limit"],
+      "order": ["pelvis_low", "body_contact", "crossed", "time_limit"],
       "end_reasons": END_REASONS,
       "text": __doc__,
   }

@@ -24,8 +24,10 @@ from protocols import footfalls, outcomes
 
 NAMES = ("slopes", "dropoffs", "gaps", "bridges")
 APPARATUS = {"slopes": "slope", "dropoffs": "dropoff", "gaps": "gap", "bridges": "bridge"}
-# (levels, trials per level)
-SIZES = {"full": (101, 50), "quick": (11, 5)}
+# (levels, trials per level): the study's own, one whose curves and
+# intervals can be read in about two hours per eight controllers here
+# (BUILD_NOTES), and a quick look.
+SIZES = {"full": (101, 50), "study": (21, 20), "quick": (11, 5)}
 DEFAULT_SIZE = "quick"
 # Enough for the longest trial: 3.5 m + 1.5 m of obstacle + 1 m at 0.8 m/s is
 # 7.5 s; twice that leaves room for a slow, hesitant crossing.

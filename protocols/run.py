@@ -1,7 +1,7 @@
 """`python -m protocols.run slopes|dropoffs|gaps|bridges|all`: run the study's trials.
 
   python -m protocols.run slopes [--controllers controllers/blind,...]
-      [--size quick|full] [--levels N --trials M] [--workers K] [--out results/]
+      [--size quick|study|full] [--levels N --trials M] [--workers K] [--out results/]
 
 Trials run in parallel over K worker processes (default: all cores), grouped
 by difficulty level so that each worker compiles one model per level. The
@@ -284,10 +284,12 @@ def _parser():
   parser = argparse.ArgumentParser(prog="python -m protocols.run",
                                    description=__doc__.split("\n")[0])
   parser.add_argument("procedure", choices=procedures.NAMES + ("all",))
-  parser.add_argument("--controllers", help="comma-separated controller directories or "
-                      "scripted:zero (default: every directory in controllers/)")
+  parser.add_argument("--controllers", help="comma-separated controller directories, "
+                      "python:package.module:factory (an outside controller) or scripted:zero "
+                      "(default: every controller in controllers/ or $CASSIE_SUITE_CONTROLLERS)")
   parser.add_argument("--size", choices=tuple(procedures.SIZES), default=procedures.DEFAULT_SIZE,
-                      help="quick: 11 levels x 5 trials; full: the study's 101 x 50")
+                      help="quick: 11 levels x 5 trials; study: 21 x 20; full: the study's "
+                      "101 x 50")
   parser.add_argument("--levels", type=int, help="number of difficulty levels (overrides --size)")
   parser.add_argument("--trials", type=int, help="trials per level (overrides --size)")
   parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
@@ -297,6 +299,12 @@ def _parser():
                       "protocols.fake_world:make_scene is a physics-free stand-in)")
   parser.add_argument("--no-figure", action="store_true")
   parser.add_argument("--quiet", action="store_true", help="no progress bar")
+  # dest is not 'procedure': that is the positional apparatus name.
+  parser.add_argument("--procedure", dest="design", choices=("sweep", "staircase"),
+                      default="sweep", help="sweep (default): every level, --trials each; "
+                      "staircase: the Adolph lab's up-down staircase (protocols.staircase) "
+                      "on --levels levels (default 101), at most --trials trials (default 40) "
+                      "per controller, one trial at a time (--size, --workers unused)")
   return parser
 
 
@@ -309,17 +317,25 @@ def main(argv=None):
     if value is not None and value < 1:
       parser.error(f"--{flag} must be at least 1")
   names = procedures.NAMES if args.procedure == "all" else (args.procedure,)
-  procedure_list = [procedures.get(n, args.size, args.levels, args.trials) for n in names]
+  runner, staircase = run, None
+  if args.design == "sweep":
+    procedure_list = [procedures.get(n, args.size, args.levels, args.trials) for n in names]
   try:
+    if args.design == "staircase":
+      from protocols import staircase  # pylint: disable=import-outside-toplevel
+      procedure_list = [staircase.procedure(n, args.levels, args.trials) for n in names]
+      runner = staircase.run
     refs = controllers_lib.resolve(args.controllers.split(",") if args.controllers else None)
-    rows = run(procedure_list, refs, args.out, args.workers, args.backend,
-               progress=not args.quiet, argv=["protocols.run"] + list(argv))
+    rows = runner(procedure_list, refs, args.out, args.workers, args.backend,
+                  progress=not args.quiet, argv=["protocols.run"] + list(argv))
   except ValueError as error:
     parser.exit(2, f"protocols.run: {error}\n")
   except KeyboardInterrupt:
     parser.exit(130, "\nprotocols.run: interrupted; completed trials are saved, "
                 "rerun the same command to resume\n")
   print(summary(rows))
+  if staircase is not None:
+    print(staircase.summary(procedure_list, refs, args.out))
   if not args.no_figure:
     from protocols import figure  # pylint: disable=import-outside-toplevel
     for path in figure.draw(args.out):

@@ -15,12 +15,14 @@ import math
 import os
 
 from protocols import measures
+from protocols import trial as trial_lib
 
 TRIAL_COLUMNS = (
     "procedure", "apparatus", "levels", "level_index", "difficulty", "natural_value",
     "natural_unit", "controller", "trial_index", "seed", "start_distance", "lateral_offset",
     "outcome", "end_reason", "end_detail", "end_time", "end_x", "end_y", "end_z",
-    "end_surface", "footfall_count", "control_steps") + measures.COLUMNS
+    "end_surface", "footfall_count", "control_steps", "stumble_count", "first_stumble_time",
+    "first_stumble_part") + measures.COLUMNS
 FOOTFALL_COLUMNS = (
     "procedure", "apparatus", "levels", "level_index", "difficulty", "controller",
     "trial_index", "footfall_index", "foot", "initial", "touchdown_time", "liftoff_time",
@@ -58,6 +60,9 @@ def trial_row(result):
       end_time=ending.time, end_x=ending.x, end_y=ending.y, end_z=ending.z,
       end_surface=ending.surface, footfall_count=len(result.footfalls),
       control_steps=result.control_steps)
+  stumbles = result.stumbles or trial_lib.Stumbles()
+  row.update(stumble_count=stumbles.count, first_stumble_time=stumbles.first_time,
+             first_stumble_part=stumbles.first_part)
   row.update(result.measures)
   return row
 
@@ -210,8 +215,9 @@ class Results:
 def read_trials(path):
   """trials.csv as a list of dicts with numbers parsed ('' -> NaN)."""
   text = {"procedure", "apparatus", "natural_unit", "controller", "outcome", "end_reason",
-          "end_detail", "end_surface"}
-  integer = {"levels", "level_index", "trial_index", "seed", "footfall_count", "control_steps"}
+          "end_detail", "end_surface", "first_stumble_part"}
+  integer = {"levels", "level_index", "trial_index", "seed", "footfall_count", "control_steps",
+             "stumble_count"}
   rows = []
   with open(path, newline="") as f:
     for row in csv.DictReader(f):

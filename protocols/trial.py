@@ -29,9 +29,19 @@ from protocols import footfalls as footfalls_lib
 from protocols import measures, outcomes, procedures
 
 
+def control_time(steps, control_timestep):
+  """The time (s) after `steps` control steps: a multiple of the timestep,
+  rounded to 1 ns so that 298 x 0.02 reads 5.96, not a float sum's
+  5.959999999999416."""
+  return round(int(steps) * float(control_timestep), 9)
+
+
 @dataclasses.dataclass(frozen=True)
 class Sample:
-  """The robot after one control step (world frame, SI units)."""
+  """The robot after one control step (world frame, SI units).
+
+  `time` is `control_time(steps taken, control timestep)`.
+  """
   time: float
   pelvis: np.ndarray  # (3,)
   pelvis_up_z: float
@@ -39,7 +49,8 @@ class Sample:
   foot_force: np.ndarray  # (2,) contact-force magnitude, left and right (N)
   foot_position: np.ndarray  # (2, 3) foot centres
   toe_x: np.ndarray  # (2,) x of each toe
-  non_foot_contact: str = ""
+  body_contact: str = ""  # an upper-body geom on the terrain: a fall
+  stumble_contact: str = ""  # a lower-leg geom on the terrain: a stumble
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +63,35 @@ class TrialResult:
   footfalls: Tuple[footfalls_lib.Footfall, ...]
   control_steps: int
   wall_time: float
+  stumbles: "Stumbles" = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Stumbles:
+  """Lower-leg contacts with the terrain in a trial, coded as trips.
+
+  Attributes:
+    count: contact onsets (a control step with a lower-leg contact after
+      one without).
+    first_time: s of the first onset, NaN if none.
+    first_part: the geom of the first onset, '' if none.
+  """
+  count: int = 0
+  first_time: float = math.nan
+  first_part: str = ""
+
+
+def count_stumbles(samples):
+  """The Stumbles of a trial's samples (see `Stumbles`)."""
+  count, first_time, first_part, touching = 0, math.nan, "", False
+  for sample in samples:
+    now = bool(sample.stumble_contact)
+    if now and not touching:
+      if count == 0:
+        first_time, first_part = sample.time, sample.stumble_contact
+      count += 1
+    touching = now
+  return Stumbles(count, first_time, first_part)
 
 
 def run_trial(scene, controller, spec, procedure, controller_name=""):
@@ -83,7 +123,7 @@ def run_trial(scene, controller, spec, procedure, controller_name=""):
 
 def _state(sample):
   return outcomes.State(sample.time, tuple(sample.pelvis), sample.pelvis_up_z,
-                        sample.support_height, sample.non_foot_contact)
+                        sample.support_height, sample.body_contact)
 
 
 def _measure(samples, ending, apparatus, spec, procedure, controller_name, started):
@@ -96,7 +136,8 @@ def _measure(samples, ending, apparatus, spec, procedure, controller_name, start
       pelvis_reached_edge=bool(pelvis[:, 0].max() >= apparatus.near_edge_x))
   values = measures.trial_measures(measures.Trajectory(times, pelvis), events, apparatus)
   return TrialResult(spec, controller_name, apparatus, ending, values, tuple(events),
-                     len(samples) - 1, time.perf_counter() - started)
+                     len(samples) - 1, time.perf_counter() - started,
+                     count_stumbles(samples))
 
 
 # --- cassie_suite's world. -----------------------------------------------------
@@ -109,8 +150,8 @@ class WorldScene:
   env.task.arena (an apparatus arena: geometry, height_at) and
   env.task.walker with pelvis_position, pelvis_quaternion,
   toe_heel_positions, the observables foot_positions and foot_contact_forces
-  (2 x 3 values each), indices['collision_geoms'], indices['foot_geoms'] and
-  mjcf_model.
+  (2 x 3 values each); env.task.step_count, body_contact(physics) and
+  stumble_contact(physics).
   """
 
   def __init__(self, make_env):
@@ -157,13 +198,14 @@ class WorldScene:
     pelvis = walker.pelvis_position(physics)
     _, x, y, _ = walker.pelvis_quaternion(physics)
     return Sample(
-        time=float(physics.data.time), pelvis=pelvis,
+        time=control_time(self._task.step_count, self.control_timestep), pelvis=pelvis,
         pelvis_up_z=float(1.0 - 2.0 * (x * x + y * y)),
         support_height=float(self._task.arena.height_at(pelvis[:2])),
         foot_force=np.linalg.norm(np.reshape(self._foot_forces(), (2, 3)), axis=1),
         foot_position=np.reshape(self._foot_positions(), (2, 3)).copy(),
         toe_x=walker.toe_heel_positions(physics)[:, 0, 0],
-        non_foot_contact=self._task.non_foot_contact(physics))
+        body_contact=self._task.body_contact(physics),
+        stumble_contact=self._task.stumble_contact(physics))
 
 
 def make_world_scene(procedure, level_index, task_name="blind", task_options=None):

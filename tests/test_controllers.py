@@ -13,20 +13,51 @@ def test_scripted_zero_controller():
   assert controllers.task_name(controller) == "blind"
 
 
-def test_the_task_comes_from_the_checkpoint_metadata():
-  trained = type("Trained", (), {"metadata": {"task": "visual_combined"}})()
+def test_the_task_is_the_controllers_own():
+  trained = type("Trained", (), {"task_name": "visual_combined"})()
   assert controllers.task_name(trained) == "visual_combined"
+  assert controllers.task_name(object()) == "blind"
 
 
-def test_directories_are_named_and_checksummed_by_content(tmp_path):
+def _toy_controller_dir(directory, content=b"same"):
+  from agents import composition
+  directory.mkdir()
+  (directory / "params.npz").write_bytes(content)
+  composition.write_spec(str(directory), {"root": {"kind": "network", "file": "params.npz"}})
+
+
+def test_controller_directories_are_named_and_checksummed_by_what_they_compose(tmp_path):
   for name in ("a", "b"):
-    (tmp_path / name).mkdir()
-    (tmp_path / name / "params.npz").write_bytes(b"same")
+    _toy_controller_dir(tmp_path / name)
+  (tmp_path / "notes").mkdir()  # no controller.json: not a controller
   refs = controllers.resolve([], default_dir=str(tmp_path))
   assert [r.name for r in refs] == ["a", "b"]
   assert refs[0].sha256 == refs[1].sha256
+  # A report beside the parts (an evaluation rewritten) changes nothing...
+  (tmp_path / "b" / "evaluation.json").write_text("{}")
+  assert controllers.checksum(str(tmp_path / "b")) == refs[0].sha256
+  # ...a part does.
   (tmp_path / "b" / "params.npz").write_bytes(b"other")
   assert controllers.checksum(str(tmp_path / "b")) != refs[0].sha256
+
+
+def test_the_shipped_directory_can_be_named_by_an_environment_variable(tmp_path, monkeypatch):
+  _toy_controller_dir(tmp_path / "mine")
+  monkeypatch.setenv(controllers.CONTROLLERS_VARIABLE, str(tmp_path))
+  assert controllers.shipped_dir() == str(tmp_path)
+  assert [r.name for r in controllers.resolve(None)] == ["mine"]
+  monkeypatch.setenv(controllers.CONTROLLERS_VARIABLE, str(tmp_path / "nowhere"))
+  with pytest.raises(ValueError, match="CASSIE_SUITE_CONTROLLERS"):
+    controllers.resolve(None)
+
+
+def test_an_outside_controller_is_named_by_its_entry_point():
+  (ref,) = controllers.resolve(["python:protocols.controllers:ZeroController"])
+  assert ref.name == "ZeroController"
+  controller = controllers.load(ref)
+  np.testing.assert_array_equal(controller.act(None), np.zeros(10))
+  with pytest.raises(ValueError, match="package.module:factory"):
+    controllers.resolve(["python:protocols.controllers"])
 
 
 def test_bad_specs_raise(tmp_path):

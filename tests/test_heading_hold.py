@@ -23,10 +23,8 @@ class Recorder:
   """Records what it is shown; acts with zeros."""
 
   def __init__(self, layout=LAYOUT):
-    self.metadata = {"observation_layout": layout}
+    self.observation_names = [name for name, _ in layout]
     self.task_options = {"stand_gait": True}
-    self.config = None
-    self.deterministic = True
     self.seen = []
 
   def reset(self):
@@ -105,23 +103,33 @@ def test_bad_input_is_refused():
       heading_hold.Gains.from_dict(bad)
 
 
-def test_a_directory_with_a_hold_loads_wrapped_and_a_bad_manifest_is_named(tmp_path):
-  directory = str(tmp_path / "blind")
-  shutil.copytree(SHIPPED, directory)
+def _hold_directory(directory, gains):
+  """A controller directory: the shipped walking network in a heading hold."""
+  from agents import composition  # pylint: disable=import-outside-toplevel
+  os.makedirs(directory)
+  shutil.copy(os.path.join(SHIPPED, "checkpoint.npz"), directory)
+  root = {"kind": "network", "file": "checkpoint.npz"}
+  if gains is not None:
+    root = {"kind": "heading_hold", "inner": root, "gains": gains}
+  composition.write_spec(directory, {"root": root})
+  return directory
+
+
+def test_a_directory_with_a_hold_loads_wrapped_and_bad_gains_are_named(tmp_path):
   gains = heading_hold.Gains(velocity_gain=1.5)
-  heading_hold.attach(directory, gains)
+  directory = _hold_directory(str(tmp_path / "blind"), dataclasses.asdict(gains))
   controller = agents.load_controller(directory)
   assert isinstance(controller, heading_hold.HeadingHoldController)
   assert controller.gains == gains
-  assert controller.metadata["heading_hold"]["velocity_gain"] == 1.5
+  assert controller.describe()["gains"]["velocity_gain"] == 1.5
+  assert controller.observation_names[-1] == heading_hold.VELOCITY
   # Its evaluation says which hold ran the episodes.
   evaluate.main([directory, "--episodes", "1", "--seconds", "0.1", "--bin-episodes", "1"])
   with open(os.path.join(directory, "evaluation.json")) as f:
-    assert json.load(f)["heading_hold"] == dataclasses.asdict(gains)
-  with open(os.path.join(directory, heading_hold.MANIFEST), "w") as f:
-    f.write('{"velocity_gain": "fast"}')
-  with pytest.raises(checkpoint.CheckpointError, match="heading_hold.json"):
-    agents.load_controller(directory)
+    assert json.load(f)["composition"]["gains"] == dataclasses.asdict(gains)
+  _hold_directory(str(tmp_path / "bad"), {"velocity_gain": "fast"})
+  with pytest.raises(checkpoint.CheckpointError, match="velocity_gain"):
+    agents.load_controller(str(tmp_path / "bad"))
 
 
 def _offset_after(controller, seconds=12.0, seed=1001):
@@ -138,13 +146,10 @@ def _offset_after(controller, seconds=12.0, seed=1001):
   return abs(-np.sin(heading) * d[0] + np.cos(heading) * d[1])
 
 
+@pytest.mark.shipped
 def test_the_hold_keeps_the_walking_policy_on_its_line(tmp_path):
-  directory = str(tmp_path / "blind")
-  shutil.copytree(SHIPPED, directory)
-  if os.path.exists(os.path.join(directory, heading_hold.MANIFEST)):
-    os.remove(os.path.join(directory, heading_hold.MANIFEST))
-  free = _offset_after(agents.load_controller(directory))
-  heading_hold.attach(directory)
-  held = _offset_after(agents.load_controller(directory))
+  free = _offset_after(agents.load_controller(os.path.join(SHIPPED, "checkpoint.npz")))
+  held = _offset_after(agents.load_controller(
+      _hold_directory(str(tmp_path / "held"), dataclasses.asdict(heading_hold.Gains()))))
   # Seed 1001, 12 s: free 0.29 m, held 0.05 m (the shipped policy, stage 9).
   assert held < 0.1 and held < free / 3, (held, free)

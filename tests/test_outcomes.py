@@ -24,10 +24,10 @@ def test_pelvis_low_above_the_local_support_is_a_fall():
   assert outcomes.judge(_state(0.5, z=0.15, support=-0.5), DROP, CRITERIA, 15.0) is None
 
 
-def test_non_foot_contact_is_a_fall_and_names_the_body():
-  ending = outcomes.judge(_state(-0.5, contact="left-tarsus"), DROP, CRITERIA, 15.0)
+def test_upper_body_contact_is_a_fall_and_names_the_body():
+  ending = outcomes.judge(_state(-0.5, contact="left-hip-pitch-geom"), DROP, CRITERIA, 15.0)
   assert (ending.outcome, ending.reason, ending.detail) == (
-      "fall", "non_foot_contact", "left-tarsus")
+      "fall", "body_contact", "left-hip-pitch-geom")
 
 
 def test_success_needs_one_metre_beyond_the_far_edge_and_upright():

@@ -60,3 +60,33 @@ def test_first_minibatch_sees_ratio_one_and_kl_stop_skips_the_rest():
   _, results = toy_envs.train_iterations(toy_envs.PointMass, config, 1)
   assert 1 <= results[0]['updates_applied'] < 6
   assert results[0]['early_stopped'] == 1.0
+
+
+def test_critic_warmup_leaves_the_actor_and_its_adam_state_untouched():
+  import jax  # pylint: disable=import-outside-toplevel
+  config = toy_envs.tiny_config(critic_warmup_iterations=2, target_kl=None)
+  agent, _ = toy_envs.train_iterations(toy_envs.PointMass, config, 0)
+  before = agent.learner.save()
+  agent, results = toy_envs.train_iterations(toy_envs.PointMass, config, 2)
+  during = agent.learner.save()
+  same = lambda a, b: all(np.array_equal(x, y) for x, y in zip(
+      jax.tree.leaves(a), jax.tree.leaves(b)))
+  assert same(before['params']['actor'], during['params']['actor'])
+  assert same(before['opt_state'][0]['actor'], during['opt_state'][0]['actor'])
+  assert not same(before['params']['critic'], during['params']['critic'])
+  assert results[-1]['updates_applied'] > 0
+  agent, _ = toy_envs.train_iterations(toy_envs.PointMass, config, 3)
+  assert not same(before['params']['actor'], agent.learner.save()['params']['actor'])
+
+
+def test_value_scale_multiplies_the_critics_head():
+  import jax  # pylint: disable=import-outside-toplevel
+  import jax.numpy as jnp  # pylint: disable=import-outside-toplevel
+  from agents import networks  # pylint: disable=import-outside-toplevel
+  plain = networks.make_networks(3, 2, toy_envs.tiny_config())
+  scaled = networks.make_networks(3, 2, toy_envs.tiny_config(value_scale=20.0))
+  params = plain.init(jax.random.PRNGKey(0))['critic']
+  obs, first = jnp.ones((4, 1, 3)), jnp.zeros((4, 1), bool)
+  v1, _ = plain.critic_apply(params, obs, first, plain.critic_initial_state(1))
+  v20, _ = scaled.critic_apply(params, obs, first, scaled.critic_initial_state(1))
+  np.testing.assert_allclose(v20, 20.0 * v1, rtol=1e-5)

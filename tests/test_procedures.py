@@ -24,6 +24,9 @@ def test_quick_size_and_overrides():
   assert (quick.num_levels, quick.trials_per_level) == (11, 5)
   np.testing.assert_allclose(quick.difficulties, np.arange(11) / 10)
   assert procedures.get("gaps", "full").num_trials == 5050
+  study = procedures.get("gaps", "study")
+  assert study.num_trials == 420
+  np.testing.assert_allclose(study.difficulties, np.arange(21) / 20)
   assert procedures.get("gaps", levels=3, trials=2).num_trials == 6
   with pytest.raises(ValueError):
     procedures.get("stairs")

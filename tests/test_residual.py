@@ -17,6 +17,7 @@ from agents import environment_loop
 from agents import networks as networks_lib
 from agents import normalization
 from agents import observations
+from agents import composition
 from agents import residual
 from agents import train
 from agents import training
@@ -92,9 +93,9 @@ def test_train_command_runs_end_to_end_on_a_visual_task(residual_run):
   metadata = checkpoint.read_metadata(os.path.join(workdir, 'checkpoint.npz'))
   assert metadata['task'] == 'visual_combined'
   assert metadata['observation_size'] == 646 and metadata['action_size'] == 12
+  # The base as it was named (a run directory: its checkpoint's checksum).
   assert metadata['blind'] == {
-      'path': blind_copy, 'absolute_path': blind_copy,
-      'sha256': checkpoint.file_sha256(blind_copy)}
+      'path': os.path.dirname(blind_copy), 'sha256': checkpoint.file_sha256(blind_copy)}
   controller = agents.load_controller(workdir)
   assert isinstance(controller, residual.ResidualController)
   env = cassie_suite.load('visual_combined', seed=2)
@@ -126,7 +127,7 @@ def test_acting_adds_the_blind_controller_and_resets_its_state(blind_path):
   """The batched acting step, as in rollouts: N environments, auto-resets."""
   config = config_lib.PPOConfig(**TINY)
   envs = vector_env.InProcessEnvironments(SHORT_VISUAL, [3, 4])
-  frozen = residual.load_blind(blind_path, visual_layout(), 12)
+  frozen = composition.load_frozen_base(blind_path, visual_layout(), 12)
   networks = networks_lib.make_networks(646, 12, config, residual=True)
   params = networks.init(jax.random.PRNGKey(0))
   # The residual starts at zero: the composition starts as the blind one.
@@ -166,7 +167,7 @@ def test_acting_adds_the_blind_controller_and_resets_its_state(blind_path):
 def test_frozen_blind_parameters_are_bit_identical_after_updates(blind_path):
   config = config_lib.PPOConfig(**TINY)
   envs = vector_env.InProcessEnvironments(SHORT_VISUAL, [5, 6])
-  frozen = residual.load_blind(blind_path, visual_layout(), 12)
+  frozen = composition.load_frozen_base(blind_path, visual_layout(), 12)
   agent = agent_lib.make_agent(config, 646, 12, 0, None, frozen)
   before = jax.tree.map(np.array, agent.learner.save()['params'])
   loop = environment_loop.EnvironmentLoop(envs, agent)
@@ -201,7 +202,7 @@ def test_a_missing_or_changed_blind_controller_is_a_clear_error(
   os.rename(blind_copy, moved)
   try:
     with pytest.raises(checkpoint.CheckpointError,
-                       match=f'blind controller is missing.*{blind_copy}'):
+                       match=f'blind controller is missing.*{os.path.dirname(blind_copy)}'):
       agents.load_controller(workdir)
     # Told where it went, the composition loads (the checksum still fits).
     agents.load_controller(workdir, blind=moved)
@@ -211,7 +212,7 @@ def test_a_missing_or_changed_blind_controller_is_a_clear_error(
   checkpoint.save(blind_copy, flat, dict(metadata, note='retrained'))
   try:
     with pytest.raises(checkpoint.CheckpointError,
-                       match=f'blind controller {blind_copy} has changed'):
+                       match=f'blind controller {os.path.dirname(blind_copy)} has changed'):
       agents.load_controller(workdir)
     # Resuming on a changed blind controller is refused too.
     with pytest.raises(SystemExit):

@@ -120,3 +120,28 @@ def test_velocity_terms_use_the_tracked_velocity_when_given():
   s = state(pelvis_velocity=np.array([0.9, 0.3, 0]), tracked_velocity=np.array([0.1, -0.2, 0]))
   assert rewards.x_velocity(s) == pytest.approx(0.1)
   assert rewards.y_velocity(s) == pytest.approx(0.2)
+
+
+def test_slow_down_free_costs_only_speed_above_the_command_or_backwards():
+  command = np.array([0.8, 0.0, 0.0])
+  for speed, strict, relaxed in ((0.3, 0.5, 0.0), (0.8, 0.0, 0.0), (1.1, 0.3, 0.3),
+                                 (-0.2, 1.0, 0.2)):
+    for heading in (0.0, 0.7):  # forward is along the commanded heading
+      velocity = speed * np.array([math.cos(heading), math.sin(heading), 0.0])
+      s = state(command=command, heading=heading, pelvis_velocity=velocity)
+      relaxed_s = state(command=command, heading=heading, pelvis_velocity=velocity,
+                        slow_down_free=True)
+      assert rewards.x_velocity(relaxed_s) == pytest.approx(relaxed), (speed, heading)
+      if heading == 0.0:
+        assert rewards.x_velocity(s) == pytest.approx(strict), speed
+
+
+def test_the_relaxed_multi_task_runs_the_multi_regimen_with_slowing_down_free():
+  import cassie_suite  # pylint: disable=import-outside-toplevel
+  relaxed = cassie_suite.load("visual_multi_relaxed", seed=0)
+  relaxed.reset()
+  assert relaxed.task._slow_down_free  # pylint: disable=protected-access
+  assert relaxed.regimen.name == "multi"
+  strict = cassie_suite.load("visual_multi", seed=0)
+  strict.reset()
+  assert not strict.task._slow_down_free  # pylint: disable=protected-access

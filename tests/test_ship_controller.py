@@ -8,10 +8,18 @@ import pytest
 
 import agents
 from agents import checkpoint
+from agents import composition
+from agents import heading_hold
 from agents import loggers
+from agents import standing
+from agents import turning
 from agents import train
 
-pytest.importorskip('cassie_suite')
+cassie_suite = pytest.importorskip('cassie_suite')
+
+
+def cassie_suite_timestep():
+  return cassie_suite.load('visual_single_gaps', terrain='gap', seed=0).reset()
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location('ship_controller', ROOT / 'tools' / 'ship_controller.py')
 ship_controller = importlib.util.module_from_spec(_spec)
@@ -80,9 +88,72 @@ def test_ships_a_two_stage_curriculum_with_its_lineage(tmp_path):
   from agents import evaluate
   evaluate.main([out, '--episodes', '1', '--seconds', '0.1', '--bin-episodes', '1'])
   with open(os.path.join(out, 'evaluation.json')) as f:
-    assert json.load(f)['checkpoint_sha256'] == checkpoint.file_sha256(
-        os.path.join(out, 'checkpoint.npz'))
+    assert json.load(f)['controller_sha256'] == composition.checksum(out)
+  assert composition.read_spec(out)['root']['kind'] == 'network'
   assert train.main(RUN + ['--samples', '256', '--workdir', third, '--resume']) == 0
   info = ship_controller.ship(third, out)
   assert [s['samples'] for s in info['stages']] == [256, 256, 256]
   assert not os.path.exists(os.path.join(out, 'evaluation.json'))
+
+
+def test_skills_and_the_hold_wrap_the_walker_and_a_new_walker_keeps_them(tmp_path):
+  walker, stand, turn = (str(tmp_path / n) for n in ('walker', 'stand', 'turn'))
+  for run in (walker, stand, turn):
+    assert train.main(TINY + ['--samples', '128', '--workdir', run]) == 0
+  out = str(tmp_path / 'controllers' / 'blind')
+  ship_controller.ship(walker, out)
+  ship_controller.attach_standing(stand, out)
+  ship_controller.attach_turning(turn, out)
+  spec = ship_controller.attach_heading_hold(out)
+  assert composition.describe_spec(spec['root']) == (
+      'heading_hold(turn_walk(stand_walk(network(checkpoint.npz), '
+      'network(standing/checkpoint.npz)), network(turning/checkpoint.npz)))')
+  controller = agents.load_controller(out)
+  assert isinstance(controller, heading_hold.HeadingHoldController)
+  assert isinstance(controller.inner, turning.TurnWalkController)
+  assert isinstance(controller.inner.straight, standing.StandWalkController)
+  # A walker that sees the pelvis velocity: shipped into the same place, the
+  # standing network is widened to its observation, the rest kept.
+  seeing = str(tmp_path / 'seeing')
+  assert train.main(TINY + ['--samples', '128', '--workdir', seeing,
+                            '--env', 'observe_velocity=true']) == 0
+  ship_controller.ship(seeing, out)
+  after = composition.read_spec(out)
+  assert composition.describe_spec(after['root']) == composition.describe_spec(spec['root'])
+  stand_meta = checkpoint.read_metadata(os.path.join(out, 'standing', 'checkpoint.npz'))
+  assert ['walker/heading_frame_velocity', 3] in stand_meta['observation_layout']
+  agents.load_controller(out)  # checksums rewritten: it loads
+
+
+def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
+  base_run, out = str(tmp_path / 'base'), str(tmp_path / 'controllers' / 'visual')
+  assert train.main(TINY + ['--samples', '64', '--workdir', base_run]) == 0
+  base = str(tmp_path / 'controllers' / 'base')
+  ship_controller.ship(base_run, base)
+  run = str(tmp_path / 'visual')
+  assert train.main(['--task', 'visual_single_gaps', '--blind', base, '--num-workers', '0',
+                     '--eval-episodes', '0', '--no-progress', '--samples', '384',
+                     '--snapshot-every', '128', '--workdir', run] + TINY[len(RUN):]) == 0
+  assert sorted(os.listdir(os.path.join(run, 'snapshots'))) == ['128.npz', '256.npz', '384.npz']
+  info = ship_controller.ship(run, out)
+  root = composition.read_spec(out)['root']
+  assert root['kind'] == 'residual' and root['base']['controller'] == os.path.join('..', 'base')
+  assert root['base']['sha256'] == composition.checksum(base)
+  assert agents.load_controller(out).describe()['base']['kind'] == 'network'
+  # What it cost against the study's budget (single-test: 20k x 50k samples).
+  assert info['study_samples'] == 10 ** 9 and info['fraction_of_study'] == 384 / 10 ** 9
+  assert os.path.getsize(os.path.join(out, 'success_curve.png')) > 1000
+  # Snapshots travel without the optimiser and critic, and load as controllers.
+  assert info['snapshots'] == [128, 256, 384]
+  snapshot = os.path.join(out, 'snapshots', '256.npz')
+  assert os.path.getsize(snapshot) < os.path.getsize(os.path.join(run, 'snapshots', '256.npz')) / 2
+  agents.load_controller(snapshot).act(cassie_suite_timestep())
+  # The shipped directory is its run as of the checkpoint: a later session
+  # copies it back and resumes.
+  import shutil  # pylint: disable=import-outside-toplevel
+  again = str(tmp_path / 'again')
+  shutil.copytree(out, again)
+  assert train.main(['--task', 'visual_single_gaps', '--num-workers', '0', '--eval-episodes',
+                     '0', '--no-progress', '--samples', '512', '--workdir', again,
+                     '--resume']) == 0
+  assert checkpoint.read_metadata(os.path.join(again, 'checkpoint.npz'))['iterations'] == 4

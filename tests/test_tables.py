@@ -76,3 +76,19 @@ def test_results_open_drops_orphan_footfalls_and_refuses_duplicates(tmp_path):
   results.trials.append([done])
   with pytest.raises(ValueError, match="twice"):
     results.open()
+
+
+def test_a_trial_row_with_stumbles_reads_back_with_its_types(tmp_path):
+  import dataclasses  # pylint: disable=import-outside-toplevel
+  from protocols import controllers, fake_world, procedures, trial  # pylint: disable=import-outside-toplevel
+  procedure = procedures.get("gaps", levels=2, trials=1)
+  result = trial.run_trial(fake_world.make_scene(procedure, 0), controllers.ZeroController(),
+                           procedure.trial(0, 0), procedure, "zero")
+  result = dataclasses.replace(result, stumbles=trial.Stumbles(2, 0.4, "walker/left-shin-geom"))
+  table = tables.AppendOnlyCsv(str(tmp_path / "trials.csv"), tables.TRIAL_COLUMNS)
+  table.repair()
+  table.append([tables.trial_row(result)])
+  (row,) = tables.read_trials(table.path)
+  assert (row["stumble_count"], row["first_stumble_time"], row["first_stumble_part"]) == (
+      2, 0.4, "walker/left-shin-geom")
+  assert row["outcome"] == result.ending.outcome and row["end_time"] == result.ending.time

@@ -200,6 +200,15 @@ def test_init_from_starts_a_curriculum_stage(tmp_path, capsys):
   assert 'shorter than the episode limit' not in capsys.readouterr().out  # 50-step episodes
   fourth_config = checkpoint.read_metadata(os.path.join(fourth, 'checkpoint.npz'))['config']
   assert fourth_config['learning_rate'] == 1e-4 and fourth_config['critic_learning_rate'] == 0
+  # Resumed without --env, a run keeps the task options it recorded; an
+  # --env that contradicts them is refused.
+  plain = base[:base.index('--set')]  # a resumed run takes its config as recorded
+  assert train.main(plain + ['--samples', '256', '--workdir', fourth, '--resume']) == 0
+  resumed = checkpoint.read_metadata(os.path.join(fourth, 'checkpoint.npz'))
+  assert resumed['iterations'] == 2 and resumed['task_overrides'] == {'time_limit': 1.0}
+  assert train.main(plain + ['--samples', '384', '--workdir', fourth, '--resume',
+                             '--env', 'time_limit=2.0']) == 2
+  assert "'task_overrides'" in capsys.readouterr().err
   fails_with(capsys, base + ['--samples', '128', '--workdir', str(tmp_path / 'none'),
                              '--init-from', str(tmp_path / 'missing')], 'missing')
   # It cannot be combined with --resume, and a network that does not fit is refused.

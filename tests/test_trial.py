@@ -118,3 +118,23 @@ def test_a_world_scene_runs_the_task_with_the_controllers_interface_options():
   plain.begin(procedure.trial(0, 0))
   assert "walker/heading_frame_velocity" in seeing.env.reset().observation
   assert "walker/heading_frame_velocity" not in plain.env.reset().observation
+
+
+def test_times_are_control_steps_times_the_timestep():
+  assert trial.control_time(298, 0.02) == 5.96
+  assert repr(trial.control_time(298, 0.02)) == "5.96"
+  assert sum([0.02] * 298) != 5.96  # what a float sum of sub-steps gives
+  assert trial.control_time(0, 0.02) == 0.0
+
+
+def _touching(parts):
+  feet = np.zeros((2, 3))
+  return [trial.Sample(trial.control_time(i, 0.02), np.zeros(3), 1.0, 0.0, np.zeros(2), feet,
+                       np.zeros(2), stumble_contact=p) for i, p in enumerate(parts)]
+
+
+def test_stumbles_count_contact_onsets_and_the_first_one():
+  none = trial.count_stumbles(_touching(["", "", ""]))
+  assert none.count == 0 and math.isnan(none.first_time) and none.first_part == ""
+  s = trial.count_stumbles(_touching(["", "left-shin", "left-shin", "", "right-tarsus", ""]))
+  assert (s.count, s.first_time, s.first_part) == (2, 0.02, "left-shin")

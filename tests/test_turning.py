@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 import agents
-from agents import checkpoint
 from agents import heading_hold
 from agents import standing
 from agents import turning
@@ -21,9 +20,7 @@ class Counter:
   def __init__(self, value, task_options=None):
     self.value = value
     self.task_options = dict(task_options or {})
-    self.metadata = {"observation_layout": [["command", 3]]}
-    self.config = None
-    self.deterministic = True
+    self.observation_names = ["command"]
     self.steps = self.resets = 0
 
   def reset(self):
@@ -41,13 +38,13 @@ def step(command, first=False):
 
 def test_the_turning_network_acts_on_turn_commands_and_both_see_every_step():
   straight, turn = Counter(1.0), Counter(2.0, {"observe_velocity": True})
-  controller = turning.TurnWalkController(straight, turn, {"sha256": "x"})
+  controller = turning.TurnWalkController(straight, turn)
   commands = [(0.8, 0, 0), (0.8, 0, 0.3), (0.8, 0.2, 0), (0, 0, -0.1), (0, 0, 0)]
   actions = [controller.act(step(c, first=i == 0))[0] for i, c in enumerate(commands)]
   assert actions == [1.0, 2.0, 1.0, 2.0, 1.0]
   assert straight.steps == turn.steps == len(commands)  # warm, whoever acts
   assert controller.task_options == {"observe_velocity": True}
-  assert controller.metadata["turning"] == {"sha256": "x"}
+  assert controller.observation_names == ["command"]
   controller.reset()
   assert straight.resets == turn.resets == 1 and controller.mode is None
   with pytest.raises(ValueError, match="dict observation"):
@@ -55,17 +52,6 @@ def test_the_turning_network_acts_on_turn_commands_and_both_see_every_step():
   with pytest.raises(ValueError, match="stand_gait"):
     turning.TurnWalkController(Counter(1.0, {"stand_gait": True}),
                                Counter(2.0, {"stand_gait": False}))
-
-
-def test_a_turning_manifest_names_its_checkpoint_and_a_swapped_file_breaks_it(tmp_path):
-  source = standing.read_manifest(SHIPPED, turning.SKILL)["path"]
-  manifest = standing.attach(str(tmp_path), source, "test", skill=turning.SKILL)
-  assert manifest["checkpoint"] == os.path.join("turning", "checkpoint.npz")
-  assert os.path.exists(tmp_path / "turning.json")
-  with open(tmp_path / "turning" / "checkpoint.npz", "ab") as f:
-    f.write(b"x")
-  with pytest.raises(checkpoint.CheckpointError, match="--turning"):
-    standing.read_manifest(str(tmp_path), turning.SKILL)
 
 
 def _turn_episode(controller, command=(0.8, 0.0, 0.3), seconds=5.0, seed=1001):
@@ -78,6 +64,7 @@ def _turn_episode(controller, command=(0.8, 0.0, 0.3), seconds=5.0, seed=1001):
   return env.task.end_reason
 
 
+@pytest.mark.shipped
 def test_the_shipped_controller_turns_where_its_straight_walker_falls():
   controller = agents.load_controller(SHIPPED)
   assert isinstance(controller, heading_hold.HeadingHoldController)

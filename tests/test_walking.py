@@ -254,3 +254,80 @@ def test_observe_velocity_adds_the_pelvis_velocity_in_the_heading_frame():
   assert maps.obs_perm[38] == 38 and maps.obs_sign[39] == -1  # the command follows
   with pytest.raises(ValueError, match="observe_velocity"):
     cassie_suite.load("blind", observe_velocity=1)
+
+
+def test_upper_body_parts_fall_and_lower_leg_parts_stumble():
+  walker = cassie_suite.load("blind").task.walker
+  fall = {g.name for g in walker.fall_geoms}
+  stumble = {g.name for g in walker.stumble_geoms}
+  assert fall == {"cassie-pelvis-geom", "left-hip-pitch-geom", "right-hip-pitch-geom"}
+  assert stumble == {f"{s}-{p}" for s in ("left", "right")
+                     for p in ("shin-geom", "tarsus", "heel-spring", "plantar-rod")}
+  feet = {g.name for g in walker.foot_geoms}
+  assert fall | stumble | feet == {g.name for g in walker.collision_geoms}
+
+
+def test_touching_finds_the_first_part_geom_on_terrain_in_either_slot():
+  from cassie_suite.tasks import termination
+  part = np.array([False, True, True, False])
+  terrain = np.array([True, False, False, False])
+  assert termination.touching(np.zeros((0, 2), int), part, terrain) is None
+  assert termination.touching(np.array([[1, 2], [3, 0]]), part, terrain) is None
+  assert termination.touching(np.array([[3, 0], [0, 2]]), part, terrain) == 2
+  assert termination.touching(np.array([[1, 0], [0, 2]]), part, terrain) == 1
+
+
+def test_lying_on_the_ground_is_a_body_contact_and_sinking_a_little_only_a_stumble():
+  env = cassie_suite.load("blind", seed=0)
+  env.reset()
+  physics, task = env.physics, env.task
+  base = task.walker.indices["base_q"]
+  standing = physics.data.qpos.copy()
+  assert (task.body_contact(physics), task.stumble_contact(physics)) == ("", "")
+
+  def sunk(depth):
+    with physics.reset_context():
+      physics.data.qpos[:] = standing
+      physics.data.qpos[base + 2] = standing[base + 2] - depth
+    return task.body_contact(physics), task.stumble_contact(physics)
+
+  # 0.1 m lower the tarsi (lower legs) reach the floor: a stumble, no fall.
+  body, stumble = sunk(0.1)
+  assert body == "" and stumble.endswith("tarsus")
+  # With the pelvis in the floor, the upper body touches it: a fall.
+  assert sunk(0.9)[0] == "walker/cassie-pelvis-geom"
+
+
+def test_crossing_an_apparatus_is_recorded_and_flat_ground_has_none():
+  env = cassie_suite.load("visual_single_gaps", terrain="gap", difficulty=0.0, seed=0)
+  env.reset()
+  task, physics = env.task, env.physics
+  assert not task.crossed
+  base = task.walker.indices["base_q"]
+  far = task.arena.geometry.far_edge_x
+  standing = physics.data.qpos.copy()
+  for x, crossed in ((far + 0.9, False), (far + 1.05, True), (far + 0.5, True)):
+    with physics.reset_context():  # (it resets the state on entry)
+      physics.data.qpos[:] = standing
+      physics.data.qpos[base] = x
+    env.step(np.zeros(12))
+    assert task.crossed == crossed, x  # once crossed, it stays so
+  flat = cassie_suite.load("blind", seed=0)
+  flat.reset()
+  flat.step(np.zeros(10))
+  assert not flat.task.crossed
+
+
+def test_approach_draws_the_start_before_the_near_edge():
+  approach = {"distance": [0.5, 1.0], "lateral": [-0.2, 0.2]}
+  env = cassie_suite.load("visual_single_slopes", terrain="slope", difficulty=0.2, seed=3,
+                          approach=approach)
+  for _ in range(5):
+    env.reset()
+    x, y, _ = env.task.walker.pelvis_position(env.physics)
+    edge = env.task.arena.geometry.near_edge_x
+    assert 0.45 <= edge - x <= 1.05 and abs(y) <= 0.25
+  for bad in ({"distance": [1.0, 0.5], "lateral": [0, 0]}, {"distance": [0.1, 1], "lateral": [0, 0]},
+              {"distance": [1, 2]}, {"distance": [1, 2], "lateral": [0, 0], "yaw": 1}):
+    with pytest.raises(ValueError, match="approach"):
+      cassie_suite.load("visual_single_slopes", approach=bad)

@@ -9,7 +9,7 @@ the largest lateral drift; at 0.8 m/s turning +-0.3 rad/s (`--turns`
 episodes of 10 s each) the fall rate, mean seconds up and turn rate.
 Seeds start at `--seed` (default 1000), apart from `agents.evaluate`'s 0-99,
 so that choosing among checkpoints does not fit the figures later reported.
-BUILD_NOTES' session-4 and session-5 selection figures are these (4
+The session-4 and session-5 selection figures of docs/training_log.md are these (4
 straight and 2 turn episodes per checkpoint, seeds 1000+, then 10 straight
 from 2000 for the final choice).
 """

@@ -1,14 +1,18 @@
 """Copies a training run into controllers/NAME as a shipped controller.
 
   python tools/ship_controller.py runs/blind controllers/blind
+  python tools/ship_controller.py runs/visual_multi controllers/visual_multi
   python tools/ship_controller.py --standing runs/blind controllers/blind
   python tools/ship_controller.py --turning runs/stage28 controllers/blind
   python tools/ship_controller.py --heading-hold controllers/blind
 
 Writes checkpoint.npz (the run's latest), metrics.csv (the run's own rows up
-to that checkpoint) and metadata.json: task, task overrides, config, seed,
+to that checkpoint), metadata.json (task, task overrides, config, seed,
 samples, iterations, wall time, code version and date, read from the
-checkpoint itself (which is verified on the way).
+checkpoint itself, which is verified on the way) and controller.json
+(`agents.composition`): a new controller is one network, or a residual on
+the base its run recorded (named by its path relative to DIR); a controller
+shipped before keeps its composition with the new network in its place.
 
 A run started with `--init-from` is the last stage of a curriculum: its
 earlier stages are followed back through the checkpoints' records, and
@@ -18,26 +22,34 @@ counted from the first, and learning_curve.png draws them with the stage
 boundaries. An evaluation.json of the checkpoint replaced is removed: run
 `python -m agents.evaluate controllers/NAME` for the new one.
 
-`--standing RUN` instead attaches RUN's checkpoint as the controller's
-standing skill (`agents/standing.py`); a walking policy shipped later keeps
-it (widened to the walking policy's observation if that has more inputs:
-`standing.fit_to_walker`). `--turning RUN DEST` attaches RUN's checkpoint as
-the turning skill (`agents/turning.py`). `--heading-hold DIR` writes DIR/heading_hold.json
-with the default gains (`agents/heading_hold.py`); shipments keep it.
-Each way, evaluate again.
+`--standing RUN DIR` instead puts RUN's checkpoint beside DIR's walker as
+its standing skill (a stand_walk part, `agents/standing.py`); a walking
+network shipped later keeps it (widened to the walker's observation if that
+has more inputs: `agents.new_inputs`). `--turning RUN DIR` puts RUN's
+checkpoint beside the straight walker as the turning skill (a turn_walk
+part, `agents/turning.py`). `--heading-hold DIR` wraps DIR's controller in
+the heading hold with the default gains (`agents/heading_hold.py`);
+shipments keep it. Each way, evaluate again.
 """
+import dataclasses
 import json
 import os
 import shutil
 import sys
 
 from agents import checkpoint
+from agents import composition
+from agents import controller as controller_lib
 from agents import heading_hold
 from agents import loggers
+from agents import new_inputs
 from agents import plotting
-from agents import standing
 from agents import training
-from agents import turning
+
+WALKER_FILE = "checkpoint.npz"
+# Snapshots copied beside a shipped controller (for developmental
+# trajectories); the run keeps them all.
+SNAPSHOTS_KEPT = 4
 
 STAGE_FIELDS = ("stage", "run", "total_samples")
 
@@ -119,16 +131,11 @@ def ship(run_dir, out_dir):
   if os.path.exists(lineage_csv):
     shipped_rows = loggers.read_csv(lineage_csv)
   stages = lineage(source, shipped_stages, shipped_sha256)
-  # A standing skill stays; one that sees less than the new walking policy
-  # is widened to its observation (zero weights on the new inputs).
-  standing.fit_to_walker(out_dir, metadata)
-  target = os.path.join(out_dir, "checkpoint.npz")
+  target = os.path.join(out_dir, WALKER_FILE)
   shutil.copyfile(source, target + ".tmp")
   os.replace(target + ".tmp", target)
-  # Figures of the replaced checkpoint would now describe the wrong one.
-  stale = os.path.join(out_dir, "evaluation.json")
-  if os.path.exists(stale):
-    os.remove(stale)
+  _write_composition(out_dir, metadata)
+  _remove_stale_evaluation(out_dir)
   # A run stopped between checkpoints has metric rows past its checkpoint.
   metrics = os.path.join(out_dir, "metrics.csv")
   rows = _rows_up_to(os.path.join(run_dir, "metrics.csv"), metadata["samples"])
@@ -171,51 +178,164 @@ def ship(run_dir, out_dir):
   first_config = stages[0]["metadata"].get("config") or stages[0].get("config") or {}
   info["stages"] = [_stage_summary(i, s, first_config) for i, s in enumerate(stages)]
   info["wall_time_hours"] = round(metadata.get("elapsed_seconds", 0.0) / 3600, 3)
+  budget = study_budget(metadata["task"])
+  if budget:
+    info["study_samples"] = budget
+    info["fraction_of_study"] = offset / budget
+  episodes = os.path.join(run_dir, training.EPISODES_NAME)
+  if os.path.exists(episodes):
+    kept = os.path.join(out_dir, training.EPISODES_NAME)
+    with open(episodes) as f, open(kept + ".tmp", "w") as g:
+      g.writelines(line for line in f if _iteration_of(line) <= metadata["iterations"])
+    os.replace(kept + ".tmp", kept)
+    plotting.plot_success_curve(kept, os.path.join(out_dir, training.SUCCESS_CURVE_NAME),
+                                title=f"{metadata['task']}: training episodes crossed")
+  info["snapshots"] = _ship_snapshots(run_dir, out_dir, metadata["samples"])
   info["sha256"] = checkpoint.file_sha256(target)
   with open(os.path.join(out_dir, "metadata.json"), "w") as f:
     json.dump(info, f, indent=1)
   return info
 
 
-def attach_standing(run_dir, out_dir):
-  manifest = standing.attach(out_dir, run_dir, description=(
-      "standing skill: acts from an episode's start while the command is zero"))
+def study_budget(task):
+  """The study's training samples for a visual task (its Table I iterations x
+  the framework's 50,000 samples per iteration), or None."""
+  from cassie_suite import regimens  # pylint: disable=import-outside-toplevel
+  name = regimens.VISUAL_TASKS.get(task)
+  return None if name is None else regimens.REGIMENS[name].iterations * 50_000
+
+
+def _iteration_of(line):
+  try:
+    return int(json.loads(line)["iteration"])
+  except (ValueError, KeyError, TypeError):
+    return 10 ** 12  # a torn line: dropped
+
+
+def _ship_snapshots(run_dir, out_dir, samples, keep=SNAPSHOTS_KEPT):
+  """Copies up to `keep` of the run's snapshots (evenly spread, the last
+  included), actor and normaliser only, into DIR/snapshots/; their sample
+  counts."""
+  source = os.path.join(run_dir, training.SNAPSHOT_DIR)
+  if not os.path.isdir(source):
+    return []
+  counts = sorted(int(name[:-4]) for name in os.listdir(source)
+                  if name.endswith(".npz") and name[:-4].isdigit() and int(name[:-4]) <= samples)
+  if len(counts) > keep:
+    step = (len(counts) - 1) / (keep - 1)
+    counts = sorted({counts[round(i * step)] for i in range(keep)})
+  target = os.path.join(out_dir, training.SNAPSHOT_DIR)
+  os.makedirs(target, exist_ok=True)
+  for count in counts:
+    flat, metadata = checkpoint.load(os.path.join(source, f"{count}.npz"))
+    actor = {k: v for k, v in flat.items() if k.startswith(("params/actor/", "normalizer/"))}
+    checkpoint.save(os.path.join(target, f"{count}.npz"), actor, metadata)
+  return counts
+
+
+def _remove_stale_evaluation(out_dir):
+  """Figures of a replaced part would now describe the wrong controller."""
   stale = os.path.join(out_dir, "evaluation.json")
   if os.path.exists(stale):
     os.remove(stale)
-  return manifest
+
+
+def _walker_node(node):
+  """The node of the walking network (WALKER_FILE) in a composition."""
+  for part in composition.iter_nodes(node):
+    if part.get("file") == WALKER_FILE:
+      return part
+  raise ValueError(f"the composition names no {WALKER_FILE}")
+
+
+def _write_composition(out_dir, metadata):
+  """controller.json for a newly shipped walker: the composition shipped
+  before with the new network in it (a standing skill widened to its
+  observation), or one network, or a residual on the run's base."""
+  if os.path.isfile(composition.spec_path(out_dir)):
+    spec = composition.read_spec(out_dir)
+    for part in composition.iter_nodes(spec["root"]):
+      if part["kind"] == "stand_walk" and part["walk"].get("file") == WALKER_FILE:
+        _fit_to_walker(os.path.join(out_dir, part["stand"]["file"]), metadata)
+    composition.write_spec(out_dir, spec)
+    return
+  if "blind" in metadata:
+    base = os.path.relpath(os.path.abspath(metadata["blind"]["path"]), os.path.abspath(out_dir))
+    root = {"kind": "residual", "file": WALKER_FILE, "base": {"controller": base}}
+  else:
+    root = {"kind": "network", "file": WALKER_FILE}
+  composition.write_spec(out_dir, {"name": os.path.basename(os.path.normpath(out_dir)),
+                                   "description": f"trained on {metadata['task']}",
+                                   "root": root})
+
+
+def _fit_to_walker(path, walker_metadata):
+  """Widens the standing network at `path` to the walker's observation
+  (zero weights on the new inputs: it stands exactly as before)."""
+  layout = walker_metadata.get("observation_layout")
+  if checkpoint.read_metadata(path).get("observation_layout") == layout:
+    return []
+  added = new_inputs.widen_checkpoint(path, path + ".widened", layout,
+                                      controller_lib.task_options_of(walker_metadata))
+  os.replace(path + ".widened", path)
+  return added
+
+
+def _copy_skill(run_dir, out_dir, skill):
+  source = controller_lib.resolve_checkpoint_path(run_dir)
+  metadata = checkpoint.read_metadata(source)  # a bad file fails here, named
+  relative = os.path.join(skill, WALKER_FILE)
+  target = os.path.join(out_dir, relative)
+  os.makedirs(os.path.dirname(target), exist_ok=True)
+  shutil.copyfile(source, target + ".tmp")
+  os.replace(target + ".tmp", target)
+  return {"kind": "network", "file": relative, "source": os.path.dirname(source),
+          "samples": int(metadata.get("samples", 0))}
+
+
+def _wrap(out_dir, find, wrap):
+  """Replaces the node `find(root)` picks with `wrap(node)`; writes the spec."""
+  spec = composition.read_spec(out_dir)
+  target = find(spec["root"])
+  wrapped = wrap(dict(target))
+  target.clear()
+  target.update(wrapped)
+  _remove_stale_evaluation(out_dir)
+  return composition.write_spec(out_dir, spec)
+
+
+def attach_standing(run_dir, out_dir):
+  stand = dict(_copy_skill(run_dir, out_dir, "standing"), description=(
+      "standing skill: acts from an episode's start while the command is zero"))
+  return _wrap(out_dir, _walker_node,
+               lambda walk: {"kind": "stand_walk", "walk": walk, "stand": stand})
 
 
 def attach_turning(run_dir, out_dir):
-  manifest = standing.attach(out_dir, run_dir, skill=turning.SKILL, description=(
+  turn = dict(_copy_skill(run_dir, out_dir, "turning"), description=(
       "turning skill: acts while the turn command is non-zero"))
-  stale = os.path.join(out_dir, "evaluation.json")
-  if os.path.exists(stale):
-    os.remove(stale)
-  return manifest
+
+  def straight(root):  # under a heading hold, if there is one
+    return root["inner"] if root["kind"] == "heading_hold" else root
+  return _wrap(out_dir, straight,
+               lambda node: {"kind": "turn_walk", "straight": node, "turning": turn})
 
 
 def attach_heading_hold(out_dir):
-  spec = heading_hold.attach(out_dir)
-  stale = os.path.join(out_dir, "evaluation.json")
-  if os.path.exists(stale):
-    os.remove(stale)
-  return spec
+  gains = dataclasses.asdict(heading_hold.Gains())
+  return _wrap(out_dir, lambda root: root,
+               lambda node: {"kind": "heading_hold", "inner": node, "gains": gains})
 
 
 if __name__ == "__main__":
   if len(sys.argv) == 3 and sys.argv[1] == "--heading-hold":
-    print(f"attached the heading hold {attach_heading_hold(sys.argv[2])} to {sys.argv[2]}")
+    spec = attach_heading_hold(sys.argv[2])
+    print(f"{sys.argv[2]}: {composition.describe_spec(spec['root'])}")
     sys.exit(0)
-  if len(sys.argv) == 4 and sys.argv[1] == "--turning":
-    manifest = attach_turning(*sys.argv[2:])
-    print(f"attached {manifest['source']} ({manifest['samples']} samples) as the turning skill "
-          f"of {sys.argv[3]}")
-    sys.exit(0)
-  if len(sys.argv) == 4 and sys.argv[1] == "--standing":
-    manifest = attach_standing(*sys.argv[2:])
-    print(f"attached {manifest['source']} ({manifest['samples']} samples) as the standing skill "
-          f"of {sys.argv[3]}")
+  if len(sys.argv) == 4 and sys.argv[1] in ("--turning", "--standing"):
+    attach = attach_turning if sys.argv[1] == "--turning" else attach_standing
+    spec = attach(*sys.argv[2:])
+    print(f"{sys.argv[3]}: {composition.describe_spec(spec['root'])}")
     sys.exit(0)
   if len(sys.argv) != 3:
     sys.exit(__doc__)

@@ -71,6 +71,15 @@ class PPOConfig:
     target_kl: skip the rest of an iteration's minibatches once the mean
       KL(old || new) of a minibatch exceeds this; None disables.
     normalize_advantages: standardise advantages over the whole rollout.
+    value_scale: the critic's head predicts value / value_scale. A fresh
+      critic's outputs start near 0 and Adam moves them by about the
+      learning rate per step, while returns at gamma 0.99 run to ~60: a
+      scale near 1 / (1 - gamma) lets it reach them in a few iterations
+      instead of tens (1: the framework's plain head).
+    critic_warmup_iterations: iterations at the start of a run in which
+      only the critic learns (the actor's parameters and Adam state stay as
+      they are): a residual on a frozen base then collects the base's own
+      rollouts while its critic learns their values.
   """
   core: str = 'lstm'
   hidden_sizes: tuple[int, ...] = (64, 64)
@@ -99,6 +108,8 @@ class PPOConfig:
   max_grad_norm: float = 0.05
   target_kl: Optional[float] = 0.02
   normalize_advantages: bool = True
+  value_scale: float = 1.0
+  critic_warmup_iterations: int = 0
 
   @property
   def samples_per_iteration(self) -> int:
@@ -134,6 +145,11 @@ class PPOConfig:
       raise ValueError('discount and gae_lambda must lie in [0, 1]')
     if self.init_std <= 0:
       raise ValueError(f'init_std must be > 0, got {self.init_std}')
+    if not self.value_scale > 0:
+      raise ValueError(f'value_scale must be > 0, got {self.value_scale}')
+    if self.critic_warmup_iterations < 0:
+      raise ValueError('critic_warmup_iterations must be >= 0, got '
+                       f'{self.critic_warmup_iterations}')
 
   def to_dict(self) -> dict:
     return dataclasses.asdict(self)

@@ -115,7 +115,7 @@ def make_update(loss_fn, optimizer, config: config_lib.PPOConfig):
   """Returns the jitted update(state, batch, normalizer, key)."""
 
   def minibatch_step(carry, minibatch):
-    state, stopped, normalizer = carry
+    state, stopped, normalizer, train_actor = carry
     (_, metrics), grads = jax.value_and_grad(loss_fn, has_aux=True)(
         state.params, minibatch, normalizer)
     # The KL is that of the parameters before this step, i.e. it measures the
@@ -126,34 +126,40 @@ def make_update(loss_fn, optimizer, config: config_lib.PPOConfig):
       stopped = stopped | (metrics['approx_kl'] > config.target_kl)
     updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
-    keep = lambda new, old: jax.tree.map(
-        lambda n, o: jnp.where(apply, n, o), new, old)
+    keep = lambda new, old, flag=apply: jax.tree.map(
+        lambda n, o: jnp.where(flag, n, o), new, old)
+    # Critic warm-up: the actor's parameters and Adam state stay untouched.
+    params = dict(params, actor=keep(params['actor'], state.params['actor'], train_actor))
+    inner = dict(opt_state.inner_states)
+    inner['actor'] = keep(inner['actor'], state.opt_state.inner_states['actor'], train_actor)
+    opt_state = opt_state._replace(inner_states=inner)
     state = TrainingState(keep(params, state.params),
                           keep(opt_state, state.opt_state))
     metrics['applied'] = apply.astype(jnp.float32)
-    return (state, stopped, normalizer), metrics
+    return (state, stopped, normalizer, train_actor), metrics
 
   def epoch(carry, key):
-    state, stopped, normalizer, batch = carry
+    state, stopped, normalizer, train_actor, batch = carry
     num_sequences = batch.mask.shape[0]
     per_minibatch = num_sequences // config.num_minibatches
     order = jax.random.permutation(key, num_sequences)
     minibatches = jax.tree.map(
         lambda x: x[order].reshape(
             (config.num_minibatches, per_minibatch) + x.shape[1:]), batch)
-    (state, stopped, _), metrics = jax.lax.scan(
-        minibatch_step, (state, stopped, normalizer), minibatches)
-    return (state, stopped, normalizer, batch), metrics
+    (state, stopped, _, _), metrics = jax.lax.scan(
+        minibatch_step, (state, stopped, normalizer, train_actor), minibatches)
+    return (state, stopped, normalizer, train_actor, batch), metrics
 
-  def update(state, batch: rollout_lib.Batch, normalizer, key):
+  def update(state, batch: rollout_lib.Batch, normalizer, key, train_actor=True):
     if config.normalize_advantages:
       mean = losses.masked_mean(batch.advantage, batch.mask)
       std = jnp.sqrt(losses.masked_mean((batch.advantage - mean) ** 2,
                                         batch.mask))
       batch = batch._replace(advantage=(batch.advantage - mean) / (std + 1e-4))
     keys = jax.random.split(key, config.num_epochs)
-    (state, _, _, _), metrics = jax.lax.scan(
-        epoch, (state, jnp.array(False), normalizer, batch), keys)
+    (state, _, _, _, _), metrics = jax.lax.scan(
+        epoch, (state, jnp.array(False), normalizer, jnp.asarray(train_actor), batch),
+        keys)
     applied = metrics.pop('applied')
     count = jnp.maximum(jnp.sum(applied), 1.0)
     # Average over the minibatches that were applied (the pre-step values).
@@ -224,8 +230,10 @@ class PPOLearner(core.Learner):
   def step(self, rollout: rollout_lib.Rollout) -> dict[str, float]:
     batch = self.make_batch(rollout)
     key = jax.random.fold_in(self._key, self._iteration)
+    train_actor = self._iteration >= self._config.critic_warmup_iterations
     self._state, metrics = self._update(self._state, batch,
-                                        self.normalizer_params(), key)
+                                        self.normalizer_params(), key,
+                                        jnp.asarray(train_actor))
     metrics = {k: float(v) for k, v in metrics.items()}
     metrics['explained_variance'] = _explained_variance(batch)
     self._normalizer.update(rollout.observation.reshape(

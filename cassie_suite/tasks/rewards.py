@@ -78,6 +78,9 @@ class StepState:
   # What the x/y velocity terms compare with the command (world frame): the
   # pelvis velocity itself (None, the framework) or its moving average.
   tracked_velocity: Optional[np.ndarray] = None
+  # True: the x term costs only forward speed above the command or below 0,
+  # in the heading frame (slowing down is free: the study's future work).
+  slow_down_free: bool = False
 
 
 def quaternion_distance(q1, q2):
@@ -109,6 +112,11 @@ def _tracked(s):
 
 
 def x_velocity(s):
+  if s.slow_down_free:
+    v = _tracked(s)
+    forward = math.cos(s.heading) * v[0] + math.sin(s.heading) * v[1]
+    error = max(0.0, forward - max(float(s.command[0]), 0.0)) + max(0.0, -forward)
+    return _deadband(error, s.deadbands.velocity)
   return _deadband(abs(_tracked(s)[0] - target_velocity_world(s)[0]), s.deadbands.velocity)
 
 

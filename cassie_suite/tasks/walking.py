@@ -68,6 +68,23 @@ def check_observe_velocity(observe_velocity):
   return _check_flag(observe_velocity, "observe_velocity")
 
 
+def check_approach(approach):
+  """None, or {"distance": [lo, hi], "lateral": [lo, hi]} with lo <= hi,
+  distances >= 0.3 m and sideways offsets within 1 m; else ValueError."""
+  if approach is None:
+    return None
+  try:
+    spec = {k: tuple(float(v) for v in approach[k]) for k in ("distance", "lateral")}
+    unknown = set(approach) - set(spec)
+  except (KeyError, TypeError, ValueError):
+    spec, unknown = None, set()
+  if (spec is None or unknown or any(len(v) != 2 or v[0] > v[1] for v in spec.values())
+      or spec["distance"][0] < 0.3 or max(abs(v) for v in spec["lateral"]) > 1.0):
+    raise ValueError('approach must be {"distance": [lo, hi], "lateral": [lo, hi]} (m, lo <= hi, '
+                     f'distances >= 0.3, |lateral| <= 1), got {approach!r}')
+  return spec
+
+
 def _difficulty_sampler(difficulty):
   """A number, a (low, high) uniform range, or a callable(random_state)."""
   if callable(difficulty):
@@ -89,7 +106,7 @@ class Walking(composer.Task):
                command_ranges=commands_lib.CommandRanges(), min_reward=None,
                height_map=False, max_swing_force=None, assistance=None, deadbands=None,
                reward_kernels=None, velocity_window=None, stand_gait=False,
-               observe_velocity=False):
+               observe_velocity=False, approach=None, slow_down_free=False):
     """Args:
       walker: a `Cassie`.
       arena: a `TerrainArena`.
@@ -140,6 +157,16 @@ class Walking(composer.Task):
         `walker/heading_frame_velocity` after the robot state, the pelvis
         velocity in the commanded heading's frame, as the real robot's
         state estimator gives it. Part of the controller's interface.
+      approach: None (the default: a test apparatus' episodes start at the
+        origin, 3.5 m before the near edge), or {"distance": [lo, hi],
+        "lateral": [lo, hi]}: they start a uniform distance (m) before the
+        near edge and a uniform sideways offset (m) from the centre line,
+        facing the apparatus. A training choice: the obstacle enters the
+        height map only in the last 1.5 m of the approach.
+      slow_down_free: False (the study), or True: the forward-velocity term
+        costs nothing between 0 and the commanded speed (heading frame), so
+        slowing down before an obstacle is not punished; above the command
+        or backwards it costs as usual (`rewards.x_velocity`).
     """
     self._walker = walker
     self._arena = arena
@@ -152,6 +179,7 @@ class Walking(composer.Task):
     self._difficulty = _difficulty_sampler(difficulty)
     self._visual_actions = bool(visual_actions)
     self._start = start
+    self._approach = check_approach(approach)
     self._min_reward = min_reward
     self._max_swing_force = check_max_swing_force(max_swing_force)
     self._assistance = assistance_lib.Assistance.from_spec(assistance)
@@ -159,6 +187,7 @@ class Walking(composer.Task):
     self._reward_terms = rewards.with_kernels(reward_kernels)
     self._velocity_window = check_velocity_window(velocity_window)
     self._stand_gait = check_stand_gait(stand_gait)
+    self._slow_down_free = _check_flag(slow_down_free, "slow_down_free")
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=PHYSICS_TIMESTEP)
 
     walker.observables.robot_state.enabled = True
@@ -184,6 +213,10 @@ class Walking(composer.Task):
     self._reward = 0.0
     self.reward_terms = {}
     self.end_reason = None
+    # On a test apparatus: whether the robot has crossed it (the protocols'
+    # success, `termination.beyond_far_edge` and upright), for training logs.
+    self.crossed = False
+    self._far_edge_x = None
 
   # --- Composition. ---------------------------------------------------------
 
@@ -294,11 +327,10 @@ class Walking(composer.Task):
   def after_compile(self, physics, random_state):
     self._walker.after_compile(physics, random_state)  # its index tables first
     ngeom = physics.model.ngeom
-    robot = np.zeros(ngeom, dtype=bool)
-    robot[self._walker.indices["collision_geoms"]] = True
-    foot = np.zeros(ngeom, dtype=bool)
-    foot[self._walker.indices["foot_geoms"]] = True
-    self._is_robot_non_foot = robot & ~foot
+    self._is_fall_geom = np.zeros(ngeom, dtype=bool)
+    self._is_fall_geom[self._walker.indices["fall_geoms"]] = True
+    self._is_stumble_geom = np.zeros(ngeom, dtype=bool)
+    self._is_stumble_geom[self._walker.indices["stumble_geoms"]] = True
     # Any geom that is not part of the walker is terrain.
     walker_geoms = np.array(physics.bind(self._walker.mjcf_model.find_all("geom")).element_id)
     self._is_terrain = np.ones(ngeom, dtype=bool)
@@ -307,8 +339,14 @@ class Walking(composer.Task):
   def initialize_episode(self, physics, random_state):
     self._reset_episode_state()
     self._arena.regenerate(physics, self._difficulty(random_state), random_state)
+    geometry = self._arena.geometry
+    self._far_edge_x = None if geometry is None else float(geometry.far_edge_x)
     if self._start is not None:
       x, y, yaw = self._start(random_state, self._arena)
+    elif self._approach is not None and geometry is not None:
+      x = geometry.near_edge_x - random_state.uniform(*self._approach["distance"])
+      centre = 0.0 if geometry.bridge_y is None else sum(geometry.bridge_y) / 2
+      y, yaw = centre + random_state.uniform(*self._approach["lateral"]), 0.0
     elif self._arena.laid_out_along_x:
       x, y, yaw = 0.0, 0.0, 0.0
     else:
@@ -348,6 +386,11 @@ class Walking(composer.Task):
     self._reward = sum(self.reward_terms.values())
     self._previous_action = self._action
     self._fallen, self.end_reason = self._check_fall(physics, state)
+    if self._far_edge_x is not None and not self.crossed and not self._fallen:
+      _, x, y, _ = state.pelvis_quat
+      self.crossed = (termination.beyond_far_edge(self._walker.pelvis_position(physics)[0],
+                                                  self._far_edge_x)
+                      and termination.upright(1.0 - 2.0 * (x * x + y * y)))
     if not self._fallen and self._step_count >= self._time_limit_steps:
       self.end_reason = "time_limit"
     # The next step's command and heading reference.
@@ -384,14 +427,15 @@ class Walking(composer.Task):
         swing_force=self._clock.swing_weights(FORCE_TRANSITION),
         swing_height=self._clock.swing_weights(HEIGHT_TRANSITION),
         action=self._action, previous_action=self._previous_action,
-        torque=w.motor_torques(physics), deadbands=self._deadbands)
+        torque=w.motor_torques(physics), deadbands=self._deadbands,
+        slow_down_free=self._slow_down_free)
 
   def _check_fall(self, physics, state):
     pelvis = self._walker.pelvis_position(physics)
     height = pelvis[2] - float(self._arena.height_at(pelvis[:2]))
     if termination.pelvis_too_low(height):
       return True, "pelvis_low"
-    if self.non_foot_contact(physics):
+    if self.body_contact(physics):
       return True, "body_contact"
     if self._min_reward is not None and self._reward < self._min_reward:
       return True, "low_reward"
@@ -401,13 +445,19 @@ class Walking(composer.Task):
       return True, "swing_load"
     return False, None
 
-  def non_foot_contact(self, physics):
-    """Name of a non-foot robot geom touching the terrain now, or ''."""
+  def body_contact(self, physics):
+    """Name of an upper-body geom touching the terrain now (a fall), or ''."""
+    return self._touching(physics, self._is_fall_geom)
+
+  def stumble_contact(self, physics):
+    """Name of a lower-leg geom (not a foot) touching the terrain now, or ''."""
+    return self._touching(physics, self._is_stumble_geom)
+
+  def _touching(self, physics, is_part):
     ncon = physics.data.ncon
     if not ncon:
       return ""
-    geom = termination.non_foot_contact(
-        physics.data.contact.geom[:ncon], self._is_robot_non_foot, self._is_terrain)
+    geom = termination.touching(physics.data.contact.geom[:ncon], is_part, self._is_terrain)
     if geom is None:
       return ""
     return physics.model.id2name(geom, "geom") or f"geom {geom}"

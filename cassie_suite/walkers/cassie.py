@@ -23,6 +23,9 @@ MOTOR_NAMES = tuple(f"{side}-{m}" for side in SIDES
 # The shin and tarsus are not driven; their encoders are part of the state.
 PASSIVE_JOINT_NAMES = ("left-shin", "left-tarsus", "right-shin", "right-tarsus")
 FOOT_GEOM_NAMES = ("left-foot", "right-foot")
+# The upper body: its touching the terrain is a fall (`tasks/termination.py`).
+# Every other collision geom but the feet is a lower-leg part: a stumble.
+FALL_GEOM_NAMES = ("cassie-pelvis-geom", "left-hip-pitch-geom", "right-hip-pitch-geom")
 
 # Standing offset added to every action (rad). The public framework used
 # +0.0045 for both hip rolls; we mirror it (-0.0045 on the right) so that the
@@ -109,6 +112,17 @@ class Cassie(composer.Entity):
     return tuple(g for g in self._mjcf_root.find_all("geom")
                  if g.dclass is not None and g.dclass.dclass == "collision")
 
+  @property
+  def fall_geoms(self):
+    """Pelvis, hips and thighs: their touching the terrain is a fall."""
+    return tuple(self._mjcf_root.find("geom", n) for n in FALL_GEOM_NAMES)
+
+  @property
+  def stumble_geoms(self):
+    """Shins, tarsi, heel springs, plantar rods: touching the terrain is a stumble."""
+    skip = set(FALL_GEOM_NAMES) | set(FOOT_GEOM_NAMES)
+    return tuple(g for g in self.collision_geoms if g.name not in skip)
+
   # --- Index tables, computed once per compiled model. ---------------------
 
   def after_compile(self, physics, random_state):
@@ -134,6 +148,8 @@ class Cassie(composer.Entity):
         "pelvis_body": physics.bind(self.root_body).element_id,
         "collision_geoms": np.array(physics.bind(self.collision_geoms).element_id),
         "foot_geoms": np.array(physics.bind(self._foot_geoms).element_id),
+        "fall_geoms": np.array(physics.bind(self.fall_geoms).element_id),
+        "stumble_geoms": np.array(physics.bind(self.stumble_geoms).element_id),
         "toe_heel_sites": np.array(physics.bind(self._toe_heel_sites).element_id),
         "actuators": np.array(physics.bind(self._actuators).element_id),
     }

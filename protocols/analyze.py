@@ -1,0 +1,323 @@
+"""`python -m protocols.analyze RESULTS_DIR [--out DIR]`: affordance functions and thresholds.
+
+For each controller and procedure in RESULTS_DIR/trials.csv, fits success
+(outcome == 'success'; falls and time-outs are failures) against difficulty
+with protocols.psychometric's function, and writes into DIR (default
+RESULTS_DIR):
+  thresholds.csv  one row per controller x procedure x (method, criterion):
+    method 'fit': the fitted function's 50 % and 67 % points with 95 %
+      parametric-bootstrap intervals, its width, slope and lapse (each with
+      an interval), deviance and bootstrap p-value;
+    method 'rule': the Adolph lab's 67 % criterion on observed rates
+      (psychometric.rule_threshold; for a staircase, its small step is the
+      finest spacing of the levels it tested), no interval.
+  thresholds.png  top: success rate per level (Wilson 95 %, marker area by
+    trials) under the fitted functions; bottom: thresholds per controller.
+Columns: status is 'ok' / 'met' when `difficulty` holds the estimate and
+otherwise says why it is empty (above_range, below_range, no_fit,
+undetermined; `note` says more); an interval limit of -inf or inf lies
+beyond the tested range. natural_* are the same in the apparatus's unit,
+read off the rows' own (difficulty, natural_value) pairs (linear between
+levels), with natural_lo <= natural_hi (a bridge narrows as difficulty
+rises, so its natural_lo comes from difficulty_hi). width_natural is the
+width in that unit. Trials of one procedure name at the same difficulty are
+pooled whatever run or grid size they came from. The bootstrap is seeded
+from --seed, the controller and the procedure, so reruns give the same file.
+"""
+import argparse
+import csv
+import hashlib
+import math
+import os
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
+import numpy as np  # pylint: disable=wrong-import-position
+
+from protocols import (  # pylint: disable=wrong-import-position
+    geometry, measures, psychometric, staircase, tables)
+
+COLUMNS = (
+    "controller", "procedure", "apparatus", "method", "criterion", "status", "difficulty",
+    "difficulty_lo", "difficulty_hi", "natural_value", "natural_lo", "natural_hi",
+    "natural_unit", "midpoint", "width", "width_lo", "width_hi", "width_natural", "slope",
+    "slope_lo", "slope_hi", "lapse", "lapse_lo", "lapse_hi", "trials", "successes", "levels",
+    "tested_min", "tested_max", "deviance", "deviance_df", "deviance_p", "bootstrap", "seed",
+    "note")
+BOOTSTRAP = 1000
+SEED = 0
+CSV_NAME, PLOT_NAME = "thresholds.csv", "thresholds.png"
+MARKERS = {0.5: "o", 2.0 / 3.0: "D"}
+
+
+def _word(text):
+  """A stable 32-bit integer from a string (never Python's salted hash)."""
+  return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little")
+
+
+class NaturalScale:
+  """Difficulty -> natural unit, from one group's rows (linear between levels)."""
+
+  def __init__(self, rows):
+    pairs = {}
+    for r in rows:
+      if math.isfinite(r["natural_value"]):
+        pairs.setdefault(round(r["difficulty"], 9), []).append(r["natural_value"])
+    self.unit = next((r["natural_unit"] for r in rows if r["natural_unit"]), "")
+    self.quantity = geometry.NATURAL_QUANTITY.get(rows[0]["apparatus"], ("difficulty",))[0]
+    self._d = np.array(sorted(pairs), float)
+    self._v = np.array([np.mean(pairs[d]) for d in sorted(pairs)], float)
+    self.per_difficulty = math.nan  # the map's slope, if it is linear
+    if self._d.size >= 2:
+      slope, offset = np.polyfit(self._d, self._v, 1)
+      tolerance = 1e-6 * np.ptp(self._v) + 1e-12
+      if np.allclose(offset + slope * self._d, self._v, rtol=0, atol=tolerance):
+        self.per_difficulty = float(slope)
+
+  @property
+  def lowest(self):
+    return float(self._d[0]) if self._d.size else math.nan
+
+  def __call__(self, d):
+    if not math.isfinite(d):
+      if math.isnan(d) or self._d.size < 2:
+        return math.nan
+      rising = self._v[-1] >= self._v[0]
+      return d if rising else -d
+    if self._d.size == 0 or not self._d[0] - 1e-9 <= d <= self._d[-1] + 1e-9:
+      return math.nan
+    return float(np.interp(d, self._d, self._v))
+
+  def interval(self, lo, hi):
+    values = sorted((self(lo), self(hi)), key=lambda v: (math.isnan(v), v))
+    return values[0], values[1]
+
+
+def group(rows):
+  """{(controller, procedure): rows}, sorted."""
+  groups = {}
+  for r in rows:
+    groups.setdefault((r["controller"], r["procedure"]), []).append(r)
+  return dict(sorted(groups.items()))
+
+
+def analyse_group(rows, bootstrap=BOOTSTRAP, seed=SEED):
+  """(Analysis, RuleResult, NaturalScale, table rows) of one controller on one procedure."""
+  controller, procedure = rows[0]["controller"], rows[0]["procedure"]
+  counts = psychometric.Counts.from_trials([r["difficulty"] for r in rows],
+                                           [r["outcome"] == "success" for r in rows])
+  entropy = (seed, _word(controller), _word(procedure))
+  analysis = psychometric.analyse(counts, bootstrap=bootstrap, seed=entropy)
+  increment = None
+  if staircase.is_staircase(procedure) and counts.num_levels >= 2:
+    increment = float(np.min(np.diff(counts.difficulty)))
+  rule = psychometric.rule_threshold(counts, increment=increment)
+  scale = NaturalScale(rows)
+  lo_d, hi_d = counts.tested_range
+  common = dict(
+      controller=controller, procedure=procedure, apparatus=rows[0]["apparatus"],
+      natural_unit=scale.unit, trials=counts.num_trials, successes=counts.num_successes,
+      levels=counts.num_levels, tested_min=lo_d, tested_max=hi_d,
+      seed=" ".join(str(s) for s in entropy))
+  out = []
+  fitted = analysis.params is not None
+  for threshold in analysis.thresholds:
+    natural_lo, natural_hi = scale.interval(threshold.lo, threshold.hi)
+    row = dict(common, method="fit", criterion=threshold.criterion, status=threshold.status,
+               difficulty=threshold.difficulty, difficulty_lo=threshold.lo,
+               difficulty_hi=threshold.hi, natural_value=scale(threshold.difficulty),
+               natural_lo=natural_lo, natural_hi=natural_hi,
+               note="; ".join(n for n in (threshold.note, analysis.note) if n))
+    if fitted:
+      row.update(
+          midpoint=analysis.params.midpoint, width=analysis.width.estimate,
+          width_lo=analysis.width.lo, width_hi=analysis.width.hi,
+          width_natural=analysis.width.estimate * abs(scale.per_difficulty),
+          slope=analysis.slope.estimate, slope_lo=analysis.slope.lo,
+          slope_hi=analysis.slope.hi, lapse=analysis.lapse.estimate,
+          lapse_lo=analysis.lapse.lo, lapse_hi=analysis.lapse.hi, deviance=analysis.deviance,
+          deviance_df=analysis.deviance_df, deviance_p=analysis.deviance_p,
+          bootstrap=analysis.bootstrap)
+    out.append(row)
+  out.append(dict(common, method="rule", criterion=2.0 / 3.0, status=rule.status,
+                  difficulty=rule.difficulty, natural_value=scale(rule.difficulty),
+                  note=rule.note))
+  return analysis, rule, scale, out
+
+
+def _cell(value):
+  if value is None or (isinstance(value, float) and math.isnan(value)):
+    return ""
+  if isinstance(value, (float, np.floating)):
+    return repr(float(value))
+  return str(value)
+
+
+def write_csv(path, rows):
+  """Writes the rows atomically (a reader never sees half a file)."""
+  temporary = path + ".tmp"
+  with open(temporary, "w", newline="") as f:
+    writer = csv.writer(f, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for row in rows:
+      writer.writerow([_cell(row.get(c)) for c in COLUMNS])
+  os.replace(temporary, path)
+
+
+# --- The plot. -------------------------------------------------------------------
+
+def _draw_thresholds(ax, entries, colours):
+  """Bottom panel: one line per controller: the fit's 50 % (circle) and
+  67 % (diamond) with intervals, the lab's rule (cross)."""
+  names = [name for name, _, _ in entries]
+  for y, (name, analysis, rule) in enumerate(entries):
+    if rule.status == "met":
+      ax.plot(rule.difficulty, y, "x", color=colours[name], ms=7, mew=1.5)
+    for k, threshold in enumerate(analysis.thresholds):
+      offset = y + (k - 0.5) * 0.3
+      marker = MARKERS.get(threshold.criterion, "s")
+      if math.isfinite(threshold.lo) or math.isfinite(threshold.hi):
+        lo = threshold.lo if math.isfinite(threshold.lo) else -0.05
+        hi = threshold.hi if math.isfinite(threshold.hi) else 1.05
+        ax.plot([lo, hi], [offset, offset], color=colours[name], lw=1.5)
+      if threshold.status == "ok":
+        ax.plot(threshold.difficulty, offset, marker, color=colours[name], ms=6)
+      else:
+        where = {"above_range": 1.0, "below_range": 0.0}.get(threshold.status)
+        text = {"above_range": "beyond hardest >", "below_range": "< below easiest"}.get(
+            threshold.status, threshold.status)
+        ax.text(0.5 if where is None else where, offset, f" {text} ", fontsize=6,
+                va="center", ha={1.0: "right", 0.0: "left"}.get(where, "center"),
+                color=colours[name])
+  ax.set_yticks(range(len(names)))
+  ax.set_yticklabels([n[:14] for n in names], fontsize=7)
+  ax.set_ylim(-0.7, len(names) - 0.3)
+  ax.set_xlabel("difficulty (o 50 %, D 67 % fitted, 95 % CI; x 67 % rule)")
+
+
+def _natural_axis(ax, scale):
+  """The apparatus's unit on a top axis, where the map is linear."""
+  if not math.isfinite(scale.per_difficulty) or scale.per_difficulty == 0:
+    return
+  slope, offset = scale.per_difficulty, scale(scale.lowest) - scale.per_difficulty * scale.lowest
+  top = ax.secondary_xaxis("top", functions=(lambda x: offset + slope * x,
+                                             lambda v: (v - offset) / slope))
+  top.set_xlabel(f"{scale.quantity} ({scale.unit})", fontsize=8)
+  top.tick_params(labelsize=7)
+
+
+def draw(path, results):
+  """Writes the PNG of `results` {(controller, procedure): (Analysis, RuleResult,
+  NaturalScale)}."""
+  procedure_names = sorted({p for _, p in results})
+  controller_names = sorted({c for c, _ in results})
+  colours = {n: plt.cm.tab10(i % 10) for i, n in enumerate(controller_names)}
+  figure, axes = plt.subplots(2, len(procedure_names), squeeze=False,
+                              figsize=(4.2 * len(procedure_names), 7.5),
+                              gridspec_kw=dict(height_ratios=(3, 2)))
+  for j, procedure in enumerate(procedure_names):
+    top, bottom = axes[0, j], axes[1, j]
+    entries = [(c,) + results[(c, procedure)][:2] for c in controller_names
+               if (c, procedure) in results]
+    for name, analysis, _ in entries:
+      counts = analysis.counts
+      for d, n, k in zip(counts.difficulty, counts.trials, counts.successes):
+        lo, hi = measures.wilson_interval(int(k), int(n))
+        top.plot([d, d], [lo, hi], color=colours[name], alpha=0.35, lw=1)
+      top.scatter(counts.difficulty, np.asarray(counts.successes) / np.asarray(counts.trials),
+                  s=8 + 4 * np.asarray(counts.trials), color=colours[name], alpha=0.7,
+                  edgecolors="none", label=name)
+      if analysis.params is not None:
+        d = np.linspace(counts.tested_range[0], counts.tested_range[1], 200)
+        top.plot(d, analysis.params.success(d), color=colours[name], lw=1.5)
+    for p in (0.5, 2.0 / 3.0):
+      top.axhline(p, color="0.6", lw=0.8, ls="--")
+    top.set_title(procedure, pad=26)
+    _natural_axis(top, next(v[2] for k, v in results.items() if k[1] == procedure))
+    top.set_ylim(-0.03, 1.03)
+    top.set_xlim(-0.02, 1.02)
+    top.grid(alpha=0.3)
+    top.set_ylabel("success rate" if j == 0 else "")
+    _draw_thresholds(bottom, entries, colours)
+    bottom.set_xlim(-0.02, 1.02)
+    bottom.grid(alpha=0.3, axis="x")
+  handles = [plt.Line2D([], [], color=colours[n], lw=2) for n in controller_names]
+  figure.legend(handles, controller_names, loc="lower center", frameon=False,
+                ncol=min(8, len(handles)))
+  figure.tight_layout(rect=(0, 0.05, 1, 1))
+  figure.savefig(path, dpi=130)
+  plt.close(figure)
+
+
+# --- The command. -------------------------------------------------------------------
+
+def analyse_directory(results_dir, out=None, bootstrap=BOOTSTRAP, seed=SEED):
+  """Analyses results_dir/trials.csv; returns (csv path, png path, table rows).
+
+  Raises:
+    ValueError: if there is no trials.csv or it has no rows.
+  """
+  path = os.path.join(results_dir, "trials.csv")
+  if not os.path.exists(path):
+    raise ValueError(f"no trials.csv in {results_dir}")
+  rows = tables.read_trials(path)
+  if not rows:
+    raise ValueError(f"{path} has no trials")
+  out = out or results_dir
+  os.makedirs(out, exist_ok=True)
+  table, results = [], {}
+  for key, members in group(rows).items():
+    analysis, rule, scale, lines = analyse_group(members, bootstrap, seed)
+    results[key] = analysis, rule, scale
+    table.extend(lines)
+  csv_path, png_path = os.path.join(out, CSV_NAME), os.path.join(out, PLOT_NAME)
+  write_csv(csv_path, table)
+  draw(png_path, results)
+  return csv_path, png_path, table
+
+
+def summary(table):
+  """A short text table of the thresholds."""
+  lines = [f"{'controller':<18} {'procedure':<18} {'method':<6} {'crit':>4} {'status':<12} "
+           f"{'difficulty [95% CI]':<26} natural"]
+  for r in table:
+    d = r.get("difficulty", math.nan)
+    interval = ""
+    if r["method"] == "fit" and not math.isnan(r["difficulty_lo"]):
+      interval = f" [{r['difficulty_lo']:.3f}, {r['difficulty_hi']:.3f}]"
+    estimate = f"{d:.3f}" if math.isfinite(d) else "-"
+    natural = r.get("natural_value", math.nan)
+    natural = f"{natural:.3g} {r['natural_unit']}" if math.isfinite(natural) else "-"
+    lines.append(f"{r['controller'][:18]:<18} {r['procedure'][:18]:<18} {r['method']:<6} "
+                 f"{100 * r['criterion']:>3.0f}% {r['status']:<12} "
+                 f"{estimate + interval:<26} {natural}")
+  return "\n".join(lines)
+
+
+def main(argv=None):
+  parser = argparse.ArgumentParser(prog="python -m protocols.analyze",
+                                   description=__doc__.split("\n")[0])
+  parser.add_argument("results", help="a results directory with trials.csv")
+  parser.add_argument("--out", help="where to write thresholds.csv / .png (default: results)")
+  parser.add_argument("--bootstrap", type=int, default=BOOTSTRAP,
+                      help=f"parametric-bootstrap data sets per fit (default {BOOTSTRAP})")
+  parser.add_argument("--seed", type=int, default=SEED)
+  args = parser.parse_args(argv)
+  if args.bootstrap < 1:
+    parser.error("--bootstrap must be at least 1")
+  try:
+    csv_path, png_path, table = analyse_directory(args.results, args.out, args.bootstrap,
+                                                  args.seed)
+  except ValueError as error:
+    parser.exit(2, f"protocols.analyze: {error}\n")
+  print(summary(table))
+  print(csv_path)
+  print(png_path)
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -25,7 +25,6 @@ pooled whatever run or grid size they came from. The bootstrap is seeded
 from --seed, the controller and the procedure, so reruns give the same file.
 """
 import argparse
-import csv
 import hashlib
 import math
 import os
@@ -148,25 +147,6 @@ def analyse_group(rows, bootstrap=BOOTSTRAP, seed=SEED):
   return analysis, rule, scale, out
 
 
-def _cell(value):
-  if value is None or (isinstance(value, float) and math.isnan(value)):
-    return ""
-  if isinstance(value, (float, np.floating)):
-    return repr(float(value))
-  return str(value)
-
-
-def write_csv(path, rows):
-  """Writes the rows atomically (a reader never sees half a file)."""
-  temporary = path + ".tmp"
-  with open(temporary, "w", newline="") as f:
-    writer = csv.writer(f, lineterminator="\n")
-    writer.writerow(COLUMNS)
-    for row in rows:
-      writer.writerow([_cell(row.get(c)) for c in COLUMNS])
-  os.replace(temporary, path)
-
-
 # --- The plot. -------------------------------------------------------------------
 
 def _draw_thresholds(ax, entries, colours):
@@ -274,7 +254,7 @@ def analyse_directory(results_dir, out=None, bootstrap=BOOTSTRAP, seed=SEED):
     results[key] = analysis, rule, scale
     table.extend(lines)
   csv_path, png_path = os.path.join(out, CSV_NAME), os.path.join(out, PLOT_NAME)
-  write_csv(csv_path, table)
+  tables.write_table(csv_path, COLUMNS, table)
   draw(png_path, results)
   return csv_path, png_path, table
 

@@ -14,6 +14,8 @@ import io
 import math
 import os
 
+import numpy as np
+
 from protocols import measures
 from protocols import trial as trial_lib
 
@@ -40,6 +42,19 @@ def _text(value):
   if isinstance(value, float):
     return repr(value)
   return str(value)
+
+
+def write_table(path, columns, rows):
+  """Writes a whole derived table (thresholds, trajectories) atomically, cells
+  as `_text` writes them: a reader never sees half a file."""
+  temporary = path + ".tmp"
+  with open(temporary, "w", newline="") as f:
+    writer = csv.writer(f, lineterminator="\n")
+    writer.writerow(columns)
+    for row in rows:
+      writer.writerow([_text(float(v) if isinstance(v, np.floating) else v)
+                       for v in (row.get(c) for c in columns)])
+  os.replace(temporary, path)
 
 
 def row_key(row):

@@ -42,7 +42,6 @@ a rerun runs only what is missing), then:
     with the brackets as bars.
 """
 import argparse
-import csv
 import dataclasses
 import json
 import math
@@ -244,23 +243,6 @@ def table(procedure_list, members, out):
   return result
 
 
-def _cell(value):
-  if isinstance(value, float):
-    return "" if math.isnan(value) else repr(value)
-  return str(value)
-
-
-def write_csv(path, rows):
-  """Writes the rows atomically (a reader never sees half a file)."""
-  temporary = path + ".tmp"
-  with open(temporary, "w", newline="") as f:
-    writer = csv.writer(f, lineterminator="\n")
-    writer.writerow(COLUMNS)
-    for row in rows:
-      writer.writerow([_cell(row[c]) for c in COLUMNS])
-  os.replace(temporary, path)
-
-
 def draw(path, rows, title=""):
   """trajectory.png: threshold (difficulty) against samples, one curve per
   procedure; 'met' as dots with their brackets, off-grid thresholds as
@@ -336,7 +318,7 @@ def run(source, procedure_names=None, out=None, budget=staircase.DEFAULT_BUDGET,
                 progress=progress, argv=argv)
   rows = table(procedure_list, members, out)
   csv_path, png_path = os.path.join(out, CSV_NAME), os.path.join(out, PLOT_NAME)
-  write_csv(csv_path, rows)
+  tables.write_table(csv_path, COLUMNS, rows)
   draw(png_path, rows, title=f"{os.path.basename(os.path.abspath(source))}: staircase "
        "thresholds over training")
   return rows, csv_path, png_path

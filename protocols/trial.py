@@ -24,6 +24,7 @@ from typing import Tuple
 
 import numpy as np
 
+from cassie_suite.tasks import termination
 from protocols import geometry
 from protocols import footfalls as footfalls_lib
 from protocols import measures, outcomes, procedures
@@ -196,10 +197,9 @@ class WorldScene:
   def sample(self):
     physics, walker = self._env.physics, self._walker
     pelvis = walker.pelvis_position(physics)
-    _, x, y, _ = walker.pelvis_quaternion(physics)
     return Sample(
         time=control_time(self._task.step_count, self.control_timestep), pelvis=pelvis,
-        pelvis_up_z=float(1.0 - 2.0 * (x * x + y * y)),
+        pelvis_up_z=termination.up_z(walker.pelvis_quaternion(physics)),
         support_height=float(self._task.arena.height_at(pelvis[:2])),
         foot_force=np.linalg.norm(np.reshape(self._foot_forces(), (2, 3)), axis=1),
         foot_position=np.reshape(self._foot_positions(), (2, 3)).copy(),

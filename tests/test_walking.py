@@ -331,3 +331,12 @@ def test_approach_draws_the_start_before_the_near_edge():
               {"distance": [1, 2]}, {"distance": [1, 2], "lateral": [0, 0], "yaw": 1}):
     with pytest.raises(ValueError, match="approach"):
       cassie_suite.load("visual_single_slopes", approach=bad)
+
+
+def test_up_z_is_the_cosine_of_the_tilt():
+  from cassie_suite.tasks import termination
+  assert termination.up_z([1.0, 0.0, 0.0, 0.0]) == 1.0
+  half = np.sqrt(0.5)
+  assert termination.up_z([half, half, 0.0, 0.0]) == pytest.approx(0.0, abs=1e-12)  # 90 deg
+  assert termination.up_z([half, 0.0, 0.0, half]) == pytest.approx(1.0)  # a yaw tilts nothing
+  assert termination.upright(np.cos(np.radians(29))) and not termination.upright(np.cos(np.radians(31)))

@@ -81,8 +81,8 @@ def _check_no_normalisation(info, path):
                      'only networks that take raw inputs')
 
 
-def _torch_outputs(data, inputs):
-  """Runs the torch actor over `inputs` [T, 44]; returns [T, 10]."""
+def _torch_actor(data):
+  """The framework's LSTMActor as torch modules (its LSTM and its 'means' head)."""
   import torch  # pylint: disable=import-outside-toplevel
   state = data['model_state_dict']
   layers = list(data['layers'])
@@ -90,6 +90,13 @@ def _torch_outputs(data, inputs):
   head = torch.nn.Linear(layers[-1], int(data['action_dim']))
   lstm.load_state_dict({k[len('lstm.'):]: v for k, v in state.items() if k.startswith('lstm.')})
   head.load_state_dict({k[len('means.'):]: v for k, v in state.items() if k.startswith('means.')})
+  return lstm, head
+
+
+def _torch_outputs(data, inputs):
+  """Runs the torch actor over `inputs` [T, 44]; returns [T, 10]."""
+  import torch  # pylint: disable=import-outside-toplevel
+  lstm, head = _torch_actor(data)
   with torch.no_grad():
     out, _ = lstm(torch.as_tensor(inputs, dtype=torch.float32)[:, None])
     return head(out[:, 0]).numpy().astype(np.float64)
@@ -99,12 +106,7 @@ def _episode_inputs(data, adapter, action_offset, steps):
   """Our world driven by the torch actor step by step: its inputs [T, 44]."""
   import torch  # pylint: disable=import-outside-toplevel
   import cassie_suite  # pylint: disable=import-outside-toplevel
-  state = data['model_state_dict']
-  layers = list(data['layers'])
-  lstm = torch.nn.LSTM(int(data['obs_dim']), layers[0], num_layers=len(layers))
-  head = torch.nn.Linear(layers[-1], int(data['action_dim']))
-  lstm.load_state_dict({k[len('lstm.'):]: v for k, v in state.items() if k.startswith('lstm.')})
-  head.load_state_dict({k[len('means.'):]: v for k, v in state.items() if k.startswith('means.')})
+  lstm, head = _torch_actor(data)
   env = cassie_suite.load('blind', command=(0.8, 0.0, 0.0), seed=0)
   timestep, hidden, inputs = env.reset(), None, []
   for _ in range(steps):

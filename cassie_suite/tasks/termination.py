@@ -19,6 +19,13 @@ SUCCESS_DISTANCE = 1.0  # m
 MAX_TILT_DEG = 30.0  # pelvis z axis within this of vertical
 
 
+def up_z(quaternion):
+  """The world z component of the body z axis of a (w, x, y, z) quaternion:
+  the cosine of the body's tilt from vertical."""
+  _, x, y, _ = quaternion
+  return float(1.0 - 2.0 * (x * x + y * y))
+
+
 def upright(pelvis_up_z, max_tilt_deg=MAX_TILT_DEG):
   """Whether the pelvis z axis (its world z component) is within the tilt."""
   return bool(pelvis_up_z >= math.cos(math.radians(max_tilt_deg)))

@@ -387,10 +387,9 @@ class Walking(composer.Task):
     self._previous_action = self._action
     self._fallen, self.end_reason = self._check_fall(physics, state)
     if self._far_edge_x is not None and not self.crossed and not self._fallen:
-      _, x, y, _ = state.pelvis_quat
       self.crossed = (termination.beyond_far_edge(self._walker.pelvis_position(physics)[0],
                                                   self._far_edge_x)
-                      and termination.upright(1.0 - 2.0 * (x * x + y * y)))
+                      and termination.upright(termination.up_z(state.pelvis_quat)))
     if not self._fallen and self._step_count >= self._time_limit_steps:
       self.end_reason = "time_limit"
     # The next step's command and heading reference.

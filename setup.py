@@ -25,7 +25,10 @@ setup(
         "scipy==1.17.1",
     ],
     extras_require={
-        "test": ["pytest==9.2.0"],
+        # The Ray executors' tests run in CI, so the test install has Ray.
+        "test": ["pytest==9.2.0", "ray==2.60.1"],
+        # `--executor ray` of protocols.run and agents.train (docs/cluster.md).
+        "ray": ["ray==2.60.1"],
         # Only tools/import_framework_policy.py reads torch checkpoints.
         "import": ["torch==2.13.0"],
         # Only `python -m protocols.replay --video` writes MP4s (imageio-ffmpeg ships ffmpeg).

@@ -9,14 +9,35 @@ episodes still running when the run stops are not reported.
 """
 
 import time
-from typing import Callable, Optional, Sequence
+from typing import Callable, NamedTuple, Optional, Sequence
 
 import numpy as np
 
 from agents import core
 from agents import counting
+from agents import episode_statistics
 from agents import loggers as loggers_lib
 from agents import vector_env
+
+
+class Collection(NamedTuple):
+  """What one run of the loop saw, before it is summarised.
+
+  Attributes:
+    steps: control steps, all environments together.
+    returns, lengths: of the episodes that ended in the run.
+    total_seconds: wall time of the run.
+    env_seconds, policy_seconds, learner_seconds: where it went.
+    statistics: the environments' `EpisodeStatistics` of the run.
+  """
+  steps: int
+  returns: list
+  lengths: list
+  total_seconds: float
+  env_seconds: float
+  policy_seconds: float
+  learner_seconds: float
+  statistics: episode_statistics.EpisodeStatistics
 
 
 class EnvironmentLoop:
@@ -56,6 +77,13 @@ class EnvironmentLoop:
       apparatus, `success` (crossings per terrain and difficulty bin:
       `episode_statistics`).
     """
+    result = summarize(self.collect(num_steps, seeds), self._counter)
+    self._logger.write(result)
+    return result
+
+  def collect(self, num_steps: int, seeds: Sequence[int]) -> Collection:
+    """What `run` summarises, unsummarised (pieces of a batch add up:
+    `merge`), and uncounted."""
     env, actor = self._environment, self._actor
     env_seconds = policy_seconds = learner_seconds = 0.0
     started = time.perf_counter()
@@ -90,26 +118,49 @@ class EnvironmentLoop:
       if self._step_callback is not None:
         self._step_callback((step + 1) * env.num_envs)
 
-    total_seconds = time.perf_counter() - started
-    steps = num_steps * env.num_envs
-    statistics = env.pop_statistics().summary()
-    counts = self._counter.increment(steps=steps, episodes=len(returns))
-    result = {
-        'steps': counts['steps'],
-        'episodes': counts['episodes'],
-        'episode_return': float(np.mean(returns)) if returns else float('nan'),
-        'episode_length': float(np.mean(lengths)) if lengths else float('nan'),
-        'episodes_ended': len(returns),
-        'steps_per_second': steps / total_seconds,
-        'collection_steps_per_second': steps / max(env_seconds + policy_seconds,
-                                                   1e-9),
-        'env_seconds': env_seconds,
-        'policy_seconds': policy_seconds,
-        'learner_seconds': learner_seconds,
-        # How the episodes that ended, ended; each reward term's mean per step.
-        'end_reasons': statistics['end_reasons'],
-        'reward_terms': statistics['reward_terms'],
-        'success': statistics['success'],
-    }
-    self._logger.write(result)
-    return result
+    return Collection(steps=num_steps * env.num_envs, returns=returns, lengths=lengths,
+                      total_seconds=time.perf_counter() - started,
+                      env_seconds=env_seconds, policy_seconds=policy_seconds,
+                      learner_seconds=learner_seconds, statistics=env.pop_statistics())
+
+
+def merge(pieces: Sequence[Collection], total_seconds: float,
+          learner_seconds: float = 0.0) -> Collection:
+  """One batch's collection from its pieces, collected side by side (each
+  on its own environments): steps, episodes and statistics add up; the
+  environment and policy seconds are the pieces' mean (they ran at the same
+  time); the wall time and the learner's are the caller's."""
+  statistics = episode_statistics.EpisodeStatistics()
+  for piece in pieces:
+    statistics.merge(piece.statistics)
+  return Collection(
+      steps=sum(p.steps for p in pieces),
+      returns=[r for p in pieces for r in p.returns],
+      lengths=[n for p in pieces for n in p.lengths],
+      total_seconds=total_seconds,
+      env_seconds=float(np.mean([p.env_seconds for p in pieces])),
+      policy_seconds=float(np.mean([p.policy_seconds for p in pieces])),
+      learner_seconds=learner_seconds, statistics=statistics)
+
+
+def summarize(collection: Collection, counter: counting.Counter) -> dict:
+  """The summary row of one run (see `EnvironmentLoop.run`); counts it."""
+  c = collection
+  statistics = c.statistics.summary()
+  counts = counter.increment(steps=c.steps, episodes=len(c.returns))
+  return {
+      'steps': counts['steps'],
+      'episodes': counts['episodes'],
+      'episode_return': float(np.mean(c.returns)) if c.returns else float('nan'),
+      'episode_length': float(np.mean(c.lengths)) if c.lengths else float('nan'),
+      'episodes_ended': len(c.returns),
+      'steps_per_second': c.steps / c.total_seconds,
+      'collection_steps_per_second': c.steps / max(c.env_seconds + c.policy_seconds, 1e-9),
+      'env_seconds': c.env_seconds,
+      'policy_seconds': c.policy_seconds,
+      'learner_seconds': c.learner_seconds,
+      # How the episodes that ended, ended; each reward term's mean per step.
+      'end_reasons': statistics['end_reasons'],
+      'reward_terms': statistics['reward_terms'],
+      'success': statistics['success'],
+  }

@@ -2,6 +2,7 @@
 
   python -m agents.train --task blind --samples 2e6 --workdir runs/blind \
       [--resume] [--seed 0] [--num-workers N] [--set field=value ...]
+      [--executor local|ray [--address auto|HOST:PORT]]
   python -m agents.train --task visual_combined --blind controllers/blind \
       --samples 2e6 --workdir runs/combined
 
@@ -137,6 +138,15 @@ def make_parser() -> argparse.ArgumentParser:
   parser.add_argument('--num-workers', type=_non_negative_int, default=None,
                       help='environment processes (default: one per core; 0: '
                            'in this process)')
+  parser.add_argument('--executor', choices=('local', 'ray'), default='local',
+                      help='local (default): environment processes here; ray: rollout '
+                           'workers as Ray actors (pip install -e ".[ray]"), each '
+                           'collecting whole rollouts, on a local Ray or the cluster '
+                           'at --address')
+  parser.add_argument('--address', default=None,
+                      help='with --executor ray: a running cluster (\'auto\' or '
+                           'HOST:PORT); default: start a local Ray sized to '
+                           '--num-workers')
   parser.add_argument('--set', action='append', default=[],
                       metavar='FIELD=VALUE',
                       help='override a PPOConfig field (repeatable), e.g. '
@@ -212,6 +222,8 @@ def main(argv=None) -> int:
     cassie_suite.load(args.task, **overrides).close()  # bad overrides fail here, clearly
   except ValueError as error:
     parser.error(str(error))
+  if args.address is not None and args.executor != 'ray':
+    parser.error('--address goes with --executor ray')
   if args.fresh_optimizer and not args.init_from:
     parser.error('--fresh-optimizer goes with --init-from (a resumed run '
                  'keeps its optimiser; a first stage has a fresh one)')
@@ -269,8 +281,9 @@ def main(argv=None) -> int:
         checkpoint_interval_seconds=60.0 * args.checkpoint_minutes,
         eval_episodes=args.eval_episodes, show_progress=not args.no_progress,
         task_overrides=overrides, blind=blind, init_from=args.init_from,
-        fresh_optimizer=args.fresh_optimizer, snapshot_samples=args.snapshot_every)
-  except (FileExistsError, FileNotFoundError,
+        fresh_optimizer=args.fresh_optimizer, snapshot_samples=args.snapshot_every,
+        executor=args.executor, address=args.address)
+  except (FileExistsError, FileNotFoundError, ImportError,
           checkpoint.CheckpointError) as error:
     print(f'error: {error}', file=sys.stderr)
     return 2

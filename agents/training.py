@@ -177,7 +177,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
           blind: Optional[str] = None,
           init_from: Optional[str] = None,
           fresh_optimizer: bool = False,
-          snapshot_samples: Optional[int] = None) -> dict:
+          snapshot_samples: Optional[int] = None,
+          executor: str = 'local', address: Optional[str] = None) -> dict:
   """Runs (or resumes) training; returns the final evaluation summary.
 
   Args:
@@ -210,7 +211,20 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
       carrying the source's moment estimates over.
     snapshot_samples: keep a checkpoint in workdir/snapshots/SAMPLES.npz
       at the first iteration past each multiple of this many samples.
+    executor: 'local' (worker processes here, `num_workers` of them) or
+      'ray' (rollout workers as Ray actors: `agents.ray_collection`;
+      `num_workers` None means the cluster's CPUs). Checkpoints do not
+      depend on it: a run resumes on either.
+    address: with 'ray', a running cluster ('auto' or HOST:PORT); None
+      starts a local Ray sized to `num_workers`.
   """
+  if executor not in ('local', 'ray'):
+    raise ValueError(f"executor must be 'local' or 'ray', got {executor!r}")
+  if address is not None and executor != 'ray':
+    raise ValueError("an address is a Ray cluster's: it goes with executor 'ray'")
+  if executor == 'ray':
+    from agents import ray_runtime  # pylint: disable=import-outside-toplevel
+    ray_runtime.import_ray()  # a clear error before anything is written
   task_overrides = dict(task_overrides or {})
   config.validate()
   os.makedirs(workdir, exist_ok=True)
@@ -311,14 +325,23 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
                                   title=f'{task} (seed {seed}): training episodes crossed')
 
   started = time.perf_counter()
-  environments = vector_env.make_batched_environment(
-      factory, vector_env.environment_seeds(seed, start_iteration,
-                                            config.num_envs), num_workers)
-  try:
-    done_before = start_iteration * per_iteration
+  first_seeds = vector_env.environment_seeds(seed, start_iteration, config.num_envs)
+  done_before = start_iteration * per_iteration
+  if executor == 'ray':
+    from agents import ray_collection  # pylint: disable=import-outside-toplevel
+    spec = ray_collection.WorkerSpec(
+        factory=factory, config=config, observation_size=observation_size,
+        action_size=action_size, layout=dict(layout), seed=seed,
+        mirror_maps=mirror_maps if agent.learner.uses_mirror else None,
+        blind=(frozen.path, frozen.sha256) if frozen else None)
+    environments = loop = ray_collection.RayEnvironmentLoop(
+        agent, spec, first_seeds, num_workers, address)
+  else:
+    environments = vector_env.make_batched_environment(factory, first_seeds, num_workers)
     loop = environment_loop.EnvironmentLoop(
         environments, agent,
         step_callback=(lambda n: bar.update(done_before + n)) if bar else None)
+  try:
     last_save = time.perf_counter()
     for iteration in range(start_iteration, total_iterations):
       done_before = iteration * per_iteration

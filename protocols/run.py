@@ -2,9 +2,12 @@
 
   python -m protocols.run slopes [--controllers controllers/blind,...]
       [--size quick|study|full] [--levels N --trials M] [--workers K] [--out results/]
+      [--executor local|ray [--address auto|HOST:PORT]]
 
-Trials run in parallel over K worker processes (default: all cores), grouped
-by difficulty level so that each worker compiles one model per level. The
+Trials run in parallel over K workers (default: all cores), grouped by
+difficulty level so that each worker compiles one model per level: local
+processes, or with `--executor ray` Ray actors on this machine or a cluster
+(protocols.ray_executor; docs/cluster.md). The
 run is resumable: trials.csv and footfalls.csv are append-only, each trial's
 rows synced to disk as it completes (protocols.tables); a rerun after any
 interruption, kill -9 included, repairs the files and runs only the trials
@@ -259,17 +262,34 @@ def summary(rows, bands=BANDS):
 # --- The command. -----------------------------------------------------------------
 
 def run(procedure_list, controller_refs, out, workers, backend=DEFAULT_BACKEND,
-        progress=True, argv=None):
-  """Runs every missing trial; returns the trial rows of these procedures and controllers."""
+        progress=True, argv=None, executor="local", address=None):
+  """Runs every missing trial; returns the trial rows of these procedures and controllers.
+
+  `executor` 'local' runs `workers` processes here (None: one per core);
+  'ray' runs Ray actors (`workers` None: the cluster's CPUs) on a local Ray
+  or, with `address`, on a cluster. Either writes the same rows.
+  """
+  if executor not in ("local", "ray"):
+    raise ValueError(f"executor must be 'local' or 'ray', got {executor!r}")
+  if address is not None and executor != "ray":
+    raise ValueError("an address is a Ray cluster's: it goes with executor 'ray'")
+  if executor == "ray":
+    from protocols import ray_executor  # pylint: disable=import-outside-toplevel
+    from agents import ray_runtime  # pylint: disable=import-outside-toplevel
+    ray_runtime.import_ray()  # before any file is touched: a clear error if missing
   results = tables.Results(out)
   completed = results.open()
   manifest_lib.update(os.path.join(out, "manifest.json"),
                       manifest_lib.build(procedure_list, controller_refs, backend, argv))
-  chunks = plan(procedure_list, controller_refs, completed, workers)
+  chunks = plan(procedure_list, controller_refs, completed, workers or os.cpu_count() or 1)
   total = sum(p.num_trials for p in procedure_list) * len(controller_refs)
   bar = Progress(total, total - sum(len(c.trial_indices) for c in chunks), enabled=progress)
+  if executor == "ray":
+    stream = ray_executor.execute(chunks, backend, workers, address)
+  else:
+    stream = execute(chunks, backend, workers or os.cpu_count() or 1)
   try:
-    for result in execute(chunks, backend, workers):
+    for result in stream:
       results.record(result)
       bar.advance()
   finally:
@@ -292,7 +312,15 @@ def _parser():
                       "101 x 50")
   parser.add_argument("--levels", type=int, help="number of difficulty levels (overrides --size)")
   parser.add_argument("--trials", type=int, help="trials per level (overrides --size)")
-  parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+  parser.add_argument("--workers", type=int, default=None,
+                      help="workers at once (default: this machine's cores; with --executor "
+                      "ray, the cluster's CPUs)")
+  parser.add_argument("--executor", choices=("local", "ray"), default="local",
+                      help="local (default): worker processes on this machine; ray: Ray "
+                      "actors (pip install -e \".[ray]\"), on a local Ray or the cluster at "
+                      "--address")
+  parser.add_argument("--address", help="with --executor ray: a running cluster ('auto' or "
+                      "HOST:PORT); default: start a local Ray sized to --workers")
   parser.add_argument("--out", default="results")
   parser.add_argument("--backend", default=DEFAULT_BACKEND,
                       help="module:function making a scene per level (default: the world; "
@@ -321,14 +349,20 @@ def main(argv=None):
   if args.design == "sweep":
     procedure_list = [procedures.get(n, args.size, args.levels, args.trials) for n in names]
   try:
+    if args.address is not None and args.executor != "ray":
+      raise ValueError("--address goes with --executor ray")
     if args.design == "staircase":
+      if args.executor != "local":
+        raise ValueError("a staircase runs one trial at a time, each chosen by the last: "
+                         "it has no executor but the local one")
       from protocols import staircase  # pylint: disable=import-outside-toplevel
       procedure_list = [staircase.procedure(n, args.levels, args.trials) for n in names]
       runner = staircase.run
     refs = controllers_lib.resolve(args.controllers.split(",") if args.controllers else None)
+    extra = dict(executor=args.executor, address=args.address) if runner is run else {}
     rows = runner(procedure_list, refs, args.out, args.workers, args.backend,
-                  progress=not args.quiet, argv=["protocols.run"] + list(argv))
-  except ValueError as error:
+                  progress=not args.quiet, argv=["protocols.run"] + list(argv), **extra)
+  except (ValueError, ImportError) as error:
     parser.exit(2, f"protocols.run: {error}\n")
   except KeyboardInterrupt:
     parser.exit(130, "\nprotocols.run: interrupted; completed trials are saved, "

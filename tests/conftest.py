@@ -1,4 +1,7 @@
 import os
+import signal
+
+import pytest
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
@@ -9,3 +12,42 @@ def pytest_configure(config):
   # purpose. `-m shipped` runs only them, `-m "not shipped"` the rest.
   config.addinivalue_line(
       "markers", "shipped: pins the behaviour of a shipped controller file")
+
+
+@pytest.fixture(scope="session")
+def ray_instance(tmp_path_factory):
+  """A local Ray of 2 CPUs for the whole session, stopped at its end.
+
+  Skipped, with the reason, only where Ray is not installed or cannot start
+  within a minute. Its workers find this directory's helper modules
+  (toy_envs, ray_toys) on their path.
+  """
+  try:
+    import ray  # pylint: disable=import-outside-toplevel
+  except ImportError:
+    pytest.skip('Ray is not installed (pip install -e ".[ray]")')
+  import ray_toys  # pylint: disable=import-outside-toplevel
+  here = os.path.dirname(os.path.abspath(__file__))
+  marker = str(tmp_path_factory.mktemp("ray") / "died")
+  path = os.pathsep.join([here, os.path.dirname(here)] + [os.environ.get("PYTHONPATH", "")])
+  os.environ[ray_toys.MARKER_VARIABLE] = marker
+  def give_up(*unused):
+    raise TimeoutError("no answer in 60 s")
+
+  # In this thread, not a helper one: Ray's processes die with the thread
+  # that started them. An alarm bounds the wait instead.
+  previous = signal.signal(signal.SIGALRM, give_up)
+  signal.alarm(60)
+  try:
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": {"PYTHONPATH": path, ray_toys.MARKER_VARIABLE: marker,
+                                       "MUJOCO_GL": "disable"}})
+  except Exception as error:  # pylint: disable=broad-except
+    pytest.skip(f"Ray cannot start here: {error}")
+  finally:
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, previous)
+  try:
+    yield ray
+  finally:
+    ray.shutdown()

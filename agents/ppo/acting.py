@@ -24,6 +24,13 @@ from agents.ppo import losses
 from agents.ppo import rollout as rollout_lib
 
 
+class EnvRows(NamedTuple):
+  """Where an actor's environments lie in the batch: rows start:stop of total."""
+  start: int
+  stop: int
+  total: int
+
+
 class PolicyOutput(NamedTuple):
   """One control step of the policy in every environment.
 
@@ -47,12 +54,17 @@ class PolicyOutput(NamedTuple):
 def make_policy_step(networks: networks_lib.PPONetworks,
                      config: config_lib.PPOConfig,
                      mirror_maps: Optional[mirror_lib.MirrorMaps],
-                     blind: Optional[Any] = None):
+                     blind: Optional[Any] = None,
+                     env_rows: Optional[EnvRows] = None):
   """Returns the jitted step(params, normalizer, obs [N,D], first [N], state,
   key, t, deterministic) -> (PolicyOutput, state).
 
   With a `blind` controller (`agents.residual.FrozenBlind`), `params` and
-  `state` also hold its entry 'blind' (its variables and LSTM state).
+  `state` also hold its entry 'blind' (its variables and LSTM state). With
+  `env_rows`, the N environments are rows start:stop of a batch of `total`
+  and draw that batch's exploration noise for those rows, so that a batch
+  collected in pieces (`agents.ray_collection`) samples what one actor
+  acting on the whole batch would.
   """
 
   def step(params, normalizer, observation, first, state, key, t,
@@ -75,7 +87,12 @@ def make_policy_step(networks: networks_lib.PPONetworks,
     if deterministic:
       action = mean
     else:
-      noise = jax.random.normal(jax.random.fold_in(key, t), mean.shape)
+      step_key = jax.random.fold_in(key, t)
+      if env_rows is None:
+        noise = jax.random.normal(step_key, mean.shape)
+      else:
+        noise = jax.random.normal(step_key, (env_rows.total,) + mean.shape[1:])
+        noise = noise[env_rows.start:env_rows.stop]
       action = mean + jnp.exp(log_std) * noise
     log_prob = losses.gaussian_log_prob(action, mean, log_std)
     env_action = action
@@ -103,14 +120,16 @@ class RolloutActor(core.Actor):
                config: config_lib.PPOConfig,
                variable_source: core.VariableSource, zero_state, num_envs: int,
                seed: int, mirror_maps: Optional[mirror_lib.MirrorMaps] = None,
-               blind: Optional[Any] = None):
+               blind: Optional[Any] = None, env_rows: Optional[EnvRows] = None):
     self._config = config
     self._source = variable_source
     self._zero_state = zero_state
     self._num_envs = num_envs
     self._blind = blind
     self._base_key = jax.random.fold_in(jax.random.PRNGKey(seed), 1)
-    self._step = make_policy_step(networks, config, mirror_maps, blind)
+    if env_rows is not None and env_rows.stop - env_rows.start != num_envs:
+      raise ValueError(f'{num_envs} environments for rows {env_rows}')
+    self._step = make_policy_step(networks, config, mirror_maps, blind, env_rows)
     self._length = config.rollout_length
     self._store_states = config.sequence_mode == 'chunks'
     self._params = self._normalizer = None

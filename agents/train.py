@@ -136,10 +136,11 @@ def make_parser() -> argparse.ArgumentParser:
                       help='run seed (default 0; on --resume, the '
                            'checkpoint\'s)')
   parser.add_argument('--num-workers', type=_non_negative_int, default=None,
-                      help='environment processes (default: one per core; 0: '
-                           'in this process)')
+                      help='rollout worker processes, each collecting whole '
+                           'rollouts of its environments (default: one per core; 0: '
+                           'every environment and the policy in this process)')
   parser.add_argument('--executor', choices=('local', 'ray'), default='local',
-                      help='local (default): environment processes here; ray: rollout '
+                      help='local (default): rollout worker processes here; ray: rollout '
                            'workers as Ray actors (pip install -e ".[ray]"), each '
                            'collecting whole rollouts, on a local Ray or the cluster '
                            'at --address')

@@ -190,8 +190,12 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
     total_samples: control steps to train for (rounded up to iterations).
     seed: the run seed; environments and all sampling derive from it.
     resume: continue from workdir/checkpoint.npz.
-    num_workers: environment worker processes (None: one per core, 0: all
-      environments in this process).
+    num_workers: rollout workers (`agents.rollout_workers`: each collects
+      whole rollouts of its block of the environments with its own copy of
+      the acting step; None: one per core, or with 'ray' the cluster's
+      CPUs), or 0: every environment and the actor in this process. A given
+      count gives the same result every time; different counts agree to
+      float32 rounding.
     checkpoint_interval_seconds: minimum time between checkpoints.
     eval_episodes: deterministic evaluation episodes at the end (0: none).
     show_progress: draw the progress bar on stderr.
@@ -211,10 +215,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
       carrying the source's moment estimates over.
     snapshot_samples: keep a checkpoint in workdir/snapshots/SAMPLES.npz
       at the first iteration past each multiple of this many samples.
-    executor: 'local' (worker processes here, `num_workers` of them) or
-      'ray' (rollout workers as Ray actors: `agents.ray_collection`;
-      `num_workers` None means the cluster's CPUs). Checkpoints do not
-      depend on it: a run resumes on either.
+    executor: 'local' (the workers are processes here) or 'ray' (Ray
+      actors). Checkpoints depend on neither: a run resumes on either.
     address: with 'ray', a running cluster ('auto' or HOST:PORT); None
       starts a local Ray sized to `num_workers`.
   """
@@ -327,17 +329,21 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   started = time.perf_counter()
   first_seeds = vector_env.environment_seeds(seed, start_iteration, config.num_envs)
   done_before = start_iteration * per_iteration
-  if executor == 'ray':
-    from agents import ray_collection  # pylint: disable=import-outside-toplevel
-    spec = ray_collection.WorkerSpec(
+  if executor == 'ray' or num_workers != 0:
+    # Workers collect whole rollouts of their blocks (agents.rollout_workers).
+    from agents import rollout_workers  # pylint: disable=import-outside-toplevel
+    spec = rollout_workers.WorkerSpec(
         factory=factory, config=config, observation_size=observation_size,
         action_size=action_size, layout=dict(layout), seed=seed,
         mirror_maps=mirror_maps if agent.learner.uses_mirror else None,
         blind=(frozen.path, frozen.sha256) if frozen else None)
-    environments = loop = ray_collection.RayEnvironmentLoop(
-        agent, spec, first_seeds, num_workers, address)
+    pool = (rollout_workers.RayPool(spec, first_seeds, num_workers, address)
+            if executor == 'ray' else
+            rollout_workers.ProcessPool(spec, first_seeds, num_workers))
+    environments = loop = rollout_workers.WorkerLoop(agent, pool, config.rollout_length)
   else:
-    environments = vector_env.make_batched_environment(factory, first_seeds, num_workers)
+    # All environments and the actor in this process, stepped together.
+    environments = vector_env.InProcessEnvironments(factory, first_seeds)
     loop = environment_loop.EnvironmentLoop(
         environments, agent,
         step_callback=(lambda n: bar.update(done_before + n)) if bar else None)

@@ -1,9 +1,12 @@
 """Training samples/s on the Ray executor against the local one, same run.
 
 Trains the same residual run (a visual task on a shipped blind base) for a
-few iterations with each executor, alternating local and Ray so that a
-change of machine load hits both, and reports each executor's end-to-end
-samples/s (first iteration left out: it compiles), the Ray/local ratio, and
+few iterations three ways, in turn so that a change of machine load hits
+all: `stepwise` (environments in worker processes, the policy in the
+learner's process, a round trip per control step: the local executor
+before rollout workers), `local` (rollout worker processes collecting whole
+rollouts) and `ray` (the same workers as Ray actors). It reports each one's
+end-to-end samples/s (first iteration left out: it compiles), the ratios, and
 the split of an iteration into collection and learning. From those it
 projects the study's budgets (1e9 samples per single-test controller, 5.5e9
 for the others) onto N cluster nodes of C cores: collection scales with the
@@ -14,7 +17,7 @@ does not, so an iteration takes
 
   python benchmarks/ray_executors.py [--task visual_single_slopes]
       [--blind controllers/framework_blind] [--iterations 3] [--rounds 2]
-      [--set num_envs=8 --set rollout_length=512] [--cores-per-node 16]
+      [--set num_envs=8 --set rollout_length=512] [--cores-per-node 16] [--compare-blind]
 """
 
 import argparse
@@ -29,16 +32,19 @@ sys.path.insert(0, _ROOT)
 STUDY_SAMPLES = {'single-test': 1e9, 'standard, multi-test, combined': 5.5e9}
 
 
-def _run(executor, args, workdir):
-  """End-to-end samples/s and seconds per iteration of one short training."""
+def _run(executor, args, workdir, task=None):
+  """End-to-end samples/s and seconds per iteration of one short training
+  (of `task` from scratch if given, else of args.task's residual)."""
   # pylint: disable=import-outside-toplevel
   import cassie_suite
   from agents import loggers, train, training
-  overrides = train.with_interface_of(args.blind, {})
+  blind = None if task else args.blind
+  task = task or args.task
+  overrides = train.with_interface_of(blind, {}) if blind else {}
   config = train.config_from_overrides(args.set)
-  training.train(functools.partial(cassie_suite.load, args.task, **overrides), args.task,
+  training.train(functools.partial(cassie_suite.load, task, **overrides), task,
                  config, workdir, args.iterations * config.samples_per_iteration,
-                 num_workers=args.workers, blind=args.blind, task_overrides=overrides,
+                 num_workers=args.workers, blind=blind, task_overrides=overrides,
                  executor=executor, eval_episodes=0, show_progress=False,
                  log=lambda _: None)
   rows = loggers.read_csv(os.path.join(workdir, training.METRICS_NAME))[1:]
@@ -48,6 +54,42 @@ def _run(executor, args, workdir):
   return {'samples_per_second': per_iteration * len(rows) / sum(totals),
           'iteration_seconds': sum(totals) / len(rows),
           'learner_seconds': sum(learner) / len(rows),
+          'samples_per_iteration': per_iteration}
+
+
+def _run_stepwise(args):
+  """The same, collected the way the local executor did before rollout
+  workers: environments in worker processes, the policy in the learner's
+  process, one round trip per control step (vector_env.ParallelEnvironments)."""
+  # pylint: disable=import-outside-toplevel
+  import time
+  import cassie_suite
+  from agents import composition, environment_loop, mirror, observations, train, vector_env
+  from agents.ppo import agent as agent_lib
+  overrides = train.with_interface_of(args.blind, {})
+  config = train.config_from_overrides(args.set)
+  factory = functools.partial(cassie_suite.load, args.task, **overrides)
+  probe = factory(seed=0)
+  layout = observations.observation_layout(probe.observation_spec())
+  maps = mirror.mirror_maps_of(probe)
+  probe.close()
+  frozen = composition.load_frozen_base(args.blind, layout, 12)
+  agent = agent_lib.make_agent(config, sum(layout.values()), 12, 0, maps, frozen)
+  seconds, learner = [], []
+  with vector_env.ParallelEnvironments(factory, vector_env.environment_seeds(
+      0, 0, config.num_envs), args.workers) as envs:
+    loop = environment_loop.EnvironmentLoop(envs, agent)
+    for iteration in range(args.iterations):
+      started = time.perf_counter()
+      row = loop.run(config.rollout_length,
+                     vector_env.environment_seeds(0, iteration, config.num_envs))
+      if iteration:  # the first one compiles
+        seconds.append(time.perf_counter() - started)
+        learner.append(row['learner_seconds'])
+  per_iteration = config.samples_per_iteration
+  return {'samples_per_second': per_iteration * len(seconds) / sum(seconds),
+          'iteration_seconds': sum(seconds) / len(seconds),
+          'learner_seconds': sum(learner) / len(learner),
           'samples_per_iteration': per_iteration}
 
 
@@ -67,17 +109,28 @@ def main():
   parser.add_argument('--workers', type=int, default=None)
   parser.add_argument('--cores-per-node', type=int, default=16)
   parser.add_argument('--set', action='append', default=[])
+  parser.add_argument('--compare-blind', action='store_true',
+                      help='also train the blind task (local executor): visual / blind '
+                           'samples/s, the throughput target of issue 20')
   args = parser.parse_args()
   if args.iterations < 2:
     parser.error('--iterations must be at least 2 (the first one compiles)')
   os.chdir(_ROOT)
   os.environ.setdefault('MUJOCO_GL', 'disable')
-  results = {'local': [], 'ray': []}
+  results = {'stepwise': [], 'local': [], 'ray': []}
+  if args.compare_blind:
+    results['blind'] = []  # the blind task from scratch, local executor
   with tempfile.TemporaryDirectory() as scratch:
     for round_index in range(args.rounds):
-      for executor in ('local', 'ray'):
+      for executor in results:
         workdir = os.path.join(scratch, f'{executor}{round_index}')
-        results[executor].append(_run(executor, args, workdir))
+        if executor == 'stepwise':
+          result = _run_stepwise(args)
+        elif executor == 'blind':
+          result = _run('local', args, workdir, task='blind')
+        else:
+          result = _run(executor, args, workdir)
+        results[executor].append(result)
         print(f'round {round_index} {executor:>5}: '
               f'{results[executor][-1]["samples_per_second"]:7.1f} samples/s', flush=True)
   mean = {k: {f: sum(r[f] for r in v) / len(v) for f in v[0]} for k, v in results.items()}
@@ -88,7 +141,11 @@ def main():
     print(f'{executor:>5}: {m["samples_per_second"]:7.1f} samples/s, '
           f'{m["iteration_seconds"]:5.1f} s per iteration of {m["samples_per_iteration"]}, '
           f'learner {m["learner_seconds"]:4.1f} s')
-  print(f'ray / local: {ratio:.3f}')
+  print(f'ray / local: {ratio:.3f}; local / stepwise: '
+        f'{mean["local"]["samples_per_second"] / mean["stepwise"]["samples_per_second"]:.3f}')
+  if 'blind' in mean:
+    print(f'visual (local) / blind (local): '
+          f'{mean["local"]["samples_per_second"] / mean["blind"]["samples_per_second"]:.3f}')
   # Per-core collection on Ray: the iteration less its learner, over the cores.
   ray_mean = mean['ray']
   collection = ray_mean['iteration_seconds'] - ray_mean['learner_seconds']

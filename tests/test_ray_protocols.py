@@ -79,3 +79,11 @@ def test_without_ray_installed_the_error_says_how_to_install(monkeypatch, tmp_pa
     run.run([procedures.get("gaps", levels=1, trials=1)], controllers.resolve(["scripted:zero"]),
             str(tmp_path / "out"), 1, FAKE, progress=False, executor="ray")
   assert not os.path.exists(tmp_path / "out")  # nothing written before the error
+
+
+def test_the_command_runs_on_ray(tmp_path, ray_instance, capsys):
+  assert run.main(["gaps", "--executor", "ray", "--workers", "2", "--controllers",
+                   "scripted:zero", "--backend", FAKE, "--levels", "2", "--trials", "2",
+                   "--out", str(tmp_path), "--no-figure", "--quiet"]) == 0
+  assert len(_rows(tmp_path)) == 4
+  assert "gaps" in capsys.readouterr().out

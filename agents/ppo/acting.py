@@ -63,7 +63,7 @@ def make_policy_step(networks: networks_lib.PPONetworks,
   `state` also hold its entry 'blind' (its variables and LSTM state). With
   `env_rows`, the N environments are rows start:stop of a batch of `total`
   and draw that batch's exploration noise for those rows, so that a batch
-  collected in pieces (`agents.ray_collection`) samples what one actor
+  collected in blocks (`agents.rollout_workers`) samples what one actor
   acting on the whole batch would.
   """
 

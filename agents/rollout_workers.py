@@ -1,0 +1,292 @@
+"""Rollout workers: each collects whole rollouts of its block of the batch.
+
+A rollout worker holds a contiguous block of the batch's environments (the
+blocks `vector_env.ParallelEnvironments` gives its processes) and its own
+copy of the acting step, and collects a whole rollout of its block per
+iteration: the learner's variables go out once per iteration and one
+rollout piece comes back, instead of a round trip per control step. The
+learner stays in the driver, one jitted update on the pieces put side by
+side (`WorkerLoop`). The workers are local processes (`ProcessPool`, the
+local executor of `agents.train`) or Ray actors (`RayPool`, `--executor
+ray`, on one machine or a cluster: docs/cluster.md).
+
+Every worker draws its rows of the whole batch's exploration noise
+(`acting.EnvRows`), so a batch collected in blocks is the batch one actor
+collects on the whole batch in one process for the same seed and
+iteration, up to float32 rounding (the networks run on smaller batches).
+A given number of workers gives the same result every time.
+
+This module imports no JAX: spawned workers import it first and set their
+threads before JAX comes in.
+"""
+
+import os
+import time
+from typing import Any, Callable, NamedTuple, Optional, Sequence
+
+import numpy as np
+
+from agents import environment_loop
+from agents import ray_runtime
+from agents import vector_env
+
+
+class WorkerSpec(NamedTuple):
+  """What a rollout worker builds itself from (all picklable).
+
+  Attributes:
+    factory: factory(seed=int) -> dm_env.Environment.
+    config: the run's PPOConfig.
+    observation_size, action_size: the task's.
+    layout: the task's observation layout ({name: size}).
+    seed: the run seed.
+    mirror_maps: the task's mirror maps, where the learner uses them.
+    blind: the frozen base's (path as given, sha256), or None.
+  """
+  factory: Callable
+  config: Any
+  observation_size: int
+  action_size: int
+  layout: dict
+  seed: int
+  mirror_maps: Any
+  blind: Optional[tuple]
+
+
+class _PushedVariables:
+  """A variable source holding what the driver last pushed."""
+
+  def __init__(self):
+    self.variables = {}
+
+  def get_variables(self, names):
+    return [self.variables[name] for name in names]
+
+
+class RolloutWorker:
+  """One block of environments and an actor acting in them (in a process
+  of `ProcessPool`, or as a Ray actor of `RayPool`)."""
+
+  def __init__(self, spec: WorkerSpec, rows, seeds, directory: str):
+    ray_runtime.single_thread_environment()
+    ray_runtime.enter_driver_directory(directory)
+    # pylint: disable=import-outside-toplevel
+    from agents import composition
+    from agents import networks as networks_lib
+    from agents.ppo import acting
+    config = spec.config
+    frozen = None
+    if spec.blind is not None:
+      path, sha256 = spec.blind
+      frozen = composition.load_frozen_base(path, spec.layout, spec.action_size)
+      if frozen.sha256 != sha256:
+        raise RuntimeError(f'the base {path} on this node has sha256 {frozen.sha256}, '
+                           f'the driver\'s {sha256}')
+    networks = networks_lib.make_networks(spec.observation_size, spec.action_size, config,
+                                          residual=frozen is not None)
+
+    def zero_state(batch_size):  # what the learner's zero_state holds
+      state = {'actor': networks.actor_initial_state(batch_size),
+               'critic': networks.critic_initial_state(batch_size)}
+      if spec.mirror_maps is not None:
+        state['mirror'] = networks.actor_initial_state(batch_size)
+      return state
+
+    self._source = _PushedVariables()
+    self._envs = vector_env.InProcessEnvironments(spec.factory, seeds)
+    self._rows = acting.EnvRows(*rows)
+    self._source.variables = {'params': None, 'normalizer': None, 'iteration': 0}
+    self._actor_args = (networks, config, self._source, zero_state,
+                        self._envs.num_envs, spec.seed, spec.mirror_maps, frozen)
+    self._actor = None
+    self._length = config.rollout_length
+
+  def collect(self, variables: dict, seeds: Sequence[int]):
+    """One rollout of this block: (Rollout, environment_loop.Collection)."""
+    from agents.ppo import acting  # pylint: disable=import-outside-toplevel
+    self._source.variables = variables
+    if self._actor is None:  # it pulls variables as it is built
+      self._actor = acting.RolloutActor(*self._actor_args, env_rows=self._rows)
+    self._actor.update()
+    loop = environment_loop.EnvironmentLoop(self._envs, self._actor)
+    collection = loop.collect(self._length, seeds)
+    return self._actor.take_rollout(), collection
+
+  def close(self):
+    self._envs.close()
+
+
+def concatenate(pieces):
+  """The batch's rollout from its blocks' rollouts, in block order."""
+  import jax  # pylint: disable=import-outside-toplevel
+  first = pieces[0]
+  fields = {name: np.concatenate([getattr(p, name) for p in pieces], axis=1)
+            for name in first._fields if name != 'chunk_states'}
+  states = None
+  if first.chunk_states is not None:
+    states = jax.tree.map(lambda *leaves: np.concatenate(leaves, axis=1),
+                          *[p.chunk_states for p in pieces])
+  return type(first)(chunk_states=states, **fields)
+
+
+def blocks(num_envs: int, num_workers: int):
+  """Contiguous (start, stop) blocks of the batch, one per worker."""
+  num_workers = max(1, min(num_workers, num_envs))
+  bounds = np.linspace(0, num_envs, num_workers + 1).round().astype(int)
+  return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def _serve(connection, spec, rows, seeds, directory):
+  """A worker process: one RolloutWorker answering the driver's commands."""
+  try:
+    worker = RolloutWorker(spec, rows, seeds, directory)
+    connection.send(('ok', None))
+    while True:
+      command, payload = connection.recv()
+      if command == 'collect':
+        connection.send(('ok', worker.collect(*payload)))
+      elif command == 'close':
+        worker.close()
+        connection.send(('ok', None))
+        return
+      else:
+        raise ValueError(f'unknown command {command!r}')
+  except (KeyboardInterrupt, EOFError):
+    return
+  except Exception:  # pylint: disable=broad-except
+    import traceback  # pylint: disable=import-outside-toplevel
+    try:
+      connection.send(('error', traceback.format_exc()))
+    except (BrokenPipeError, EOFError):
+      pass
+
+
+class ProcessPool:
+  """Rollout workers as processes on this machine, talking through pipes."""
+
+  def __init__(self, spec: WorkerSpec, seeds: Sequence[int], num_workers: Optional[int] = None):
+    import multiprocessing  # pylint: disable=import-outside-toplevel
+    self.blocks = blocks(len(seeds), num_workers or vector_env.default_num_workers())
+    context = multiprocessing.get_context('spawn')  # forking a JAX process is unsafe
+    directory = os.getcwd()
+    self._connections, self._processes = [], []
+    for a, b in self.blocks:
+      parent, child = context.Pipe()
+      process = context.Process(target=_serve, daemon=True, args=(
+          child, spec, (a, b, len(seeds)), list(seeds[a:b]), directory))
+      process.start()
+      child.close()
+      self._connections.append(parent)
+      self._processes.append(process)
+    self._receive_all()
+
+  def _receive_all(self):
+    results = []
+    for index, connection in enumerate(self._connections):
+      try:
+        status, payload = connection.recv()
+      except EOFError as error:
+        code = self._processes[index].exitcode
+        self.close()
+        raise RuntimeError(f'rollout worker {index} died (exit code {code})') from error
+      if status == 'error':
+        self.close()
+        raise RuntimeError(f'rollout worker {index} failed:\n{payload}')
+      results.append(payload)
+    return results
+
+  def collect(self, variables, seeds_per_block):
+    for connection, seeds in zip(self._connections, seeds_per_block):
+      connection.send(('collect', (variables, seeds)))
+    return self._receive_all()
+
+  def close(self):
+    for connection in self._connections:
+      try:
+        connection.send(('close', None))
+      except (BrokenPipeError, OSError):
+        pass
+    for connection, process in zip(self._connections, self._processes):
+      try:
+        if connection.poll(5):
+          connection.recv()
+      except (EOFError, OSError):
+        pass
+      process.join(timeout=5)
+      if process.is_alive():
+        process.terminate()
+        process.join(timeout=5)
+      connection.close()
+    self._connections, self._processes = [], []
+
+
+class RayPool:
+  """Rollout workers as Ray actors (one CPU each), on a local Ray or a cluster."""
+
+  def __init__(self, spec: WorkerSpec, seeds: Sequence[int], num_workers: Optional[int] = None,
+               address: Optional[str] = None):
+    ray = ray_runtime.connect(address, num_cpus=num_workers if address is None else None)
+    self._ray = ray
+    self.blocks = blocks(len(seeds), num_workers or ray_runtime.cluster_cpus())
+    worker_class = ray.remote(num_cpus=1, max_restarts=0)(RolloutWorker)
+    directory = os.getcwd()
+    self._workers = [worker_class.remote(spec, (a, b, len(seeds)), list(seeds[a:b]), directory)
+                     for a, b in self.blocks]
+
+  def collect(self, variables, seeds_per_block):
+    shared = self._ray.put(variables)  # once, for every worker
+    refs = [worker.collect.remote(shared, seeds)
+            for worker, seeds in zip(self._workers, seeds_per_block)]
+    try:
+      return self._ray.get(refs)
+    except self._ray.exceptions.RayError as error:
+      raise RuntimeError(f'a rollout worker failed: {error}') from None
+
+  def close(self):
+    for worker in self._workers:
+      self._ray.kill(worker)
+    self._workers = []
+
+
+class WorkerLoop:
+  """The environment loop of a PPO agent whose rollouts workers collect.
+
+  `run(num_steps, seeds)` has `environment_loop.EnvironmentLoop.run`'s
+  contract for an agent: it collects one rollout of `num_steps` (the
+  config's rollout length) in every environment, runs the learner on it
+  (the agent's `last_metrics`) and returns the same summary row. `pool` is
+  a `ProcessPool` or a `RayPool`; the loop closes it.
+  """
+
+  def __init__(self, agent, pool, rollout_length: int):
+    from agents import counting  # pylint: disable=import-outside-toplevel
+    self._agent, self._pool, self._length = agent, pool, rollout_length
+    self._counter = counting.Counter()
+
+  def collect(self, seeds: Sequence[int]):
+    """One iteration's rollout of the whole batch, and its blocks' Collections."""
+    import jax  # pylint: disable=import-outside-toplevel
+    params, normalizer, iteration = self._agent.learner.get_variables(
+        ['params', 'normalizer', 'iteration'])
+    variables = {'params': jax.tree.map(np.asarray, params),
+                 'normalizer': jax.tree.map(np.asarray, normalizer),
+                 'iteration': int(iteration)}
+    pieces = self._pool.collect(variables, [list(seeds[a:b]) for a, b in self._pool.blocks])
+    return (concatenate([rollout for rollout, _ in pieces]),
+            [collection for _, collection in pieces])
+
+  def run(self, num_steps: int, seeds: Sequence[int]) -> dict:
+    if num_steps != self._length:
+      raise ValueError(f'rollout workers collect whole rollouts of {self._length} steps, '
+                       f'not {num_steps}')
+    started = time.perf_counter()
+    rollout, pieces = self.collect(seeds)
+    learner_started = time.perf_counter()
+    self._agent.last_metrics = self._agent.learner.step(rollout)
+    learner_seconds = time.perf_counter() - learner_started
+    collection = environment_loop.merge(pieces, time.perf_counter() - started,
+                                        learner_seconds)
+    return environment_loop.summarize(collection, self._counter)
+
+  def close(self):
+    self._pool.close()

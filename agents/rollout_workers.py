@@ -129,13 +129,6 @@ def concatenate(pieces):
   return type(first)(chunk_states=states, **fields)
 
 
-def blocks(num_envs: int, num_workers: int):
-  """Contiguous (start, stop) blocks of the batch, one per worker."""
-  num_workers = max(1, min(num_workers, num_envs))
-  bounds = np.linspace(0, num_envs, num_workers + 1).round().astype(int)
-  return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
-
-
 def _serve(connection, spec, rows, seeds, directory):
   """A worker process: one RolloutWorker answering the driver's commands."""
   try:
@@ -165,59 +158,19 @@ class ProcessPool:
   """Rollout workers as processes on this machine, talking through pipes."""
 
   def __init__(self, spec: WorkerSpec, seeds: Sequence[int], num_workers: Optional[int] = None):
-    import multiprocessing  # pylint: disable=import-outside-toplevel
-    self.blocks = blocks(len(seeds), num_workers or vector_env.default_num_workers())
-    context = multiprocessing.get_context('spawn')  # forking a JAX process is unsafe
+    self.blocks = vector_env.blocks(len(seeds), num_workers or vector_env.default_num_workers())
     directory = os.getcwd()
-    self._connections, self._processes = [], []
-    for a, b in self.blocks:
-      parent, child = context.Pipe()
-      process = context.Process(target=_serve, daemon=True, args=(
-          child, spec, (a, b, len(seeds)), list(seeds[a:b]), directory))
-      process.start()
-      child.close()
-      self._connections.append(parent)
-      self._processes.append(process)
-    self._receive_all()
-
-  def _receive_all(self):
-    results = []
-    for index, connection in enumerate(self._connections):
-      try:
-        status, payload = connection.recv()
-      except EOFError as error:
-        code = self._processes[index].exitcode
-        self.close()
-        raise RuntimeError(f'rollout worker {index} died (exit code {code})') from error
-      if status == 'error':
-        self.close()
-        raise RuntimeError(f'rollout worker {index} failed:\n{payload}')
-      results.append(payload)
-    return results
+    self._workers = vector_env.WorkerProcesses(
+        _serve, [(spec, (a, b, len(seeds)), list(seeds[a:b]), directory) for a, b in self.blocks],
+        'rollout worker')
+    self._workers.receive_all()
 
   def collect(self, variables, seeds_per_block):
-    for connection, seeds in zip(self._connections, seeds_per_block):
-      connection.send(('collect', (variables, seeds)))
-    return self._receive_all()
+    self._workers.send_all([('collect', (variables, seeds)) for seeds in seeds_per_block])
+    return self._workers.receive_all()
 
   def close(self):
-    for connection in self._connections:
-      try:
-        connection.send(('close', None))
-      except (BrokenPipeError, OSError):
-        pass
-    for connection, process in zip(self._connections, self._processes):
-      try:
-        if connection.poll(5):
-          connection.recv()
-      except (EOFError, OSError):
-        pass
-      process.join(timeout=5)
-      if process.is_alive():
-        process.terminate()
-        process.join(timeout=5)
-      connection.close()
-    self._connections, self._processes = [], []
+    self._workers.close()
 
 
 class RayPool:
@@ -227,7 +180,7 @@ class RayPool:
                address: Optional[str] = None):
     ray = ray_runtime.connect(address, num_cpus=num_workers if address is None else None)
     self._ray = ray
-    self.blocks = blocks(len(seeds), num_workers or ray_runtime.cluster_cpus())
+    self.blocks = vector_env.blocks(len(seeds), num_workers or ray_runtime.cluster_cpus())
     worker_class = ray.remote(num_cpus=1, max_restarts=0)(RolloutWorker)
     directory = os.getcwd()
     self._workers = [worker_class.remote(spec, (a, b, len(seeds)), list(seeds[a:b]), directory)

@@ -183,76 +183,55 @@ def _worker(connection, factory, seeds):
       pass
 
 
-class ParallelEnvironments(BatchedEnvironment):
-  """Environments spread over worker processes, talking through pipes.
+def blocks(num_envs: int, num_workers: int) -> list[tuple[int, int]]:
+  """Contiguous (start, stop) blocks of a batch, one per worker, none empty."""
+  num_workers = max(1, min(num_workers, num_envs))
+  bounds = np.linspace(0, num_envs, num_workers + 1).round().astype(int)
+  return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
-  Environment i lives on worker i * num_workers // num_envs (contiguous
-  blocks). Each command goes to every worker before any answer is read, so
-  the workers step their blocks at the same time.
+
+class WorkerProcesses:
+  """Spawned worker processes, one pipe each, answering ('ok'|'error', x).
+
+  `target(connection, *args)` runs in each (spawned: forking a process that
+  runs JAX is unsafe), answers once when it is ready and then once per
+  command, and returns on ('close', None). A worker that dies or fails is
+  named (`name` and its index) in the RuntimeError, and all are closed.
   """
 
-  def __init__(self, factory: EnvironmentFactory, seeds: Sequence[int],
-               num_workers: Optional[int] = None):
-    num_envs = len(seeds)
-    num_workers = min(num_workers or default_num_workers(), num_envs)
-    bounds = np.linspace(0, num_envs, num_workers + 1).round().astype(int)
-    self._blocks = list(zip(bounds[:-1], bounds[1:]))
-    self.num_envs = num_envs
+  def __init__(self, target: Callable, args_per_worker: Sequence[tuple], name: str):
+    self._name = name
     context = multiprocessing.get_context('spawn')
     self._connections, self._processes = [], []
-    for start, stop in self._blocks:
+    for args in args_per_worker:
       parent, child = context.Pipe()
-      process = context.Process(
-          target=_worker, args=(child, factory, list(seeds[start:stop])),
-          daemon=True)
+      process = context.Process(target=target, args=(child,) + tuple(args), daemon=True)
       process.start()
       child.close()
       self._connections.append(parent)
       self._processes.append(process)
-    specs = self._receive_all()
-    self.observation_size, self.action_size = specs[0]
 
-  def _receive_all(self):
+  def send_all(self, messages) -> None:
+    """One (command, payload) per worker, all sent before any answer is read."""
+    for connection, message in zip(self._connections, messages):
+      connection.send(message)
+
+  def receive_all(self) -> list:
     results = []
     for index, connection in enumerate(self._connections):
       try:
         status, payload = connection.recv()
       except EOFError as error:
+        code = self._processes[index].exitcode
         self.close()
-        raise RuntimeError(
-            f'environment worker {index} died (exit code '
-            f'{self._processes[index].exitcode})') from error
+        raise RuntimeError(f'{self._name} {index} died (exit code {code})') from error
       if status == 'error':
         self.close()
-        raise RuntimeError(f'environment worker {index} failed:\n{payload}')
+        raise RuntimeError(f'{self._name} {index} failed:\n{payload}')
       results.append(payload)
     return results
 
-  def _concatenate(self, results):
-    return tuple(np.concatenate(parts) for parts in zip(*results))
-
-  def reset(self, seeds):
-    if len(seeds) != self.num_envs:
-      raise ValueError(f'{len(seeds)} seeds for {self.num_envs} environments')
-    for connection, (start, stop) in zip(self._connections, self._blocks):
-      connection.send(('reset', list(seeds[start:stop])))
-    return _as_timestep(self._concatenate(self._receive_all()))
-
-  def step(self, actions):
-    actions = np.asarray(actions)  # As given: in-process and workers agree.
-    for connection, (start, stop) in zip(self._connections, self._blocks):
-      connection.send(('step', actions[start:stop]))
-    return _as_timestep(self._concatenate(self._receive_all()))
-
-  def pop_statistics(self):
-    for connection in self._connections:
-      connection.send(('statistics', None))
-    merged = episode_statistics.EpisodeStatistics()
-    for statistics in self._receive_all():
-      merged.merge(statistics)
-    return merged
-
-  def close(self):
+  def close(self) -> None:
     for connection in self._connections:
       try:
         connection.send(('close', None))
@@ -270,6 +249,49 @@ class ParallelEnvironments(BatchedEnvironment):
         process.join(timeout=5)
       connection.close()
     self._connections, self._processes = [], []
+
+
+class ParallelEnvironments(BatchedEnvironment):
+  """Environments spread over worker processes, talking through pipes.
+
+  Environment i lives on worker i * num_workers // num_envs (contiguous
+  blocks). Each command goes to every worker before any answer is read, so
+  the workers step their blocks at the same time.
+  """
+
+  def __init__(self, factory: EnvironmentFactory, seeds: Sequence[int],
+               num_workers: Optional[int] = None):
+    self.num_envs = len(seeds)
+    self._blocks = blocks(self.num_envs, num_workers or default_num_workers())
+    self._workers = WorkerProcesses(
+        _worker, [(factory, list(seeds[a:b])) for a, b in self._blocks],
+        'environment worker')
+    specs = self._workers.receive_all()
+    self.observation_size, self.action_size = specs[0]
+
+  def _concatenate(self, results):
+    return tuple(np.concatenate(parts) for parts in zip(*results))
+
+  def reset(self, seeds):
+    if len(seeds) != self.num_envs:
+      raise ValueError(f'{len(seeds)} seeds for {self.num_envs} environments')
+    self._workers.send_all([('reset', list(seeds[a:b])) for a, b in self._blocks])
+    return _as_timestep(self._concatenate(self._workers.receive_all()))
+
+  def step(self, actions):
+    actions = np.asarray(actions)  # As given: in-process and workers agree.
+    self._workers.send_all([('step', actions[a:b]) for a, b in self._blocks])
+    return _as_timestep(self._concatenate(self._workers.receive_all()))
+
+  def pop_statistics(self):
+    self._workers.send_all([('statistics', None)] * len(self._blocks))
+    merged = episode_statistics.EpisodeStatistics()
+    for statistics in self._workers.receive_all():
+      merged.merge(statistics)
+    return merged
+
+  def close(self):
+    self._workers.close()
 
 
 def make_batched_environment(factory: EnvironmentFactory, seeds: Sequence[int],

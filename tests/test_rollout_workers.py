@@ -12,13 +12,6 @@ from agents import training
 from rollout_helpers import assert_first_batch_matches, blind_path, in_process_batch  # pylint: disable=unused-import
 
 
-def test_blocks_split_the_batch_contiguously():
-  assert rollout_workers.blocks(3, 2) == [(0, 2), (2, 3)]
-  assert rollout_workers.blocks(32, 2) == [(0, 16), (16, 32)]
-  assert rollout_workers.blocks(2, 5) == [(0, 1), (1, 2)]  # no idle worker
-  assert rollout_workers.blocks(4, 0) == [(0, 4)]
-
-
 def test_the_first_batch_in_worker_processes_is_the_in_process_one(blind_path):
   assert_first_batch_matches(
       blind_path, lambda spec, seeds: rollout_workers.ProcessPool(spec, seeds, num_workers=2))

@@ -111,3 +111,10 @@ def test_statistics_of_the_walking_task():
   assert summary['end_reasons'] == {'time_limit': 1}
   assert len(summary['reward_terms']) == 14
   assert 0 < sum(summary['reward_terms'].values()) <= 1.0
+
+
+def test_blocks_split_the_batch_contiguously():
+  assert vector_env.blocks(3, 2) == [(0, 2), (2, 3)]
+  assert vector_env.blocks(32, 2) == [(0, 16), (16, 32)]
+  assert vector_env.blocks(2, 5) == [(0, 1), (1, 2)]  # no idle worker
+  assert vector_env.blocks(4, 0) == [(0, 4)]

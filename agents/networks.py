@@ -54,14 +54,77 @@ def make_core(kind: str, hidden_sizes: Sequence[int]) -> hk.RNNCore:
   raise ValueError(f"unknown core {kind!r}; expected 'lstm' or 'mlp'")
 
 
-def unroll(core: hk.RNNCore, inputs, first, state):
-  """Runs `core` over `[T, B, D]` inputs, zeroing the state where `first`."""
+class _GateWeights(hk.Module):
+  """The weights `hk.LSTM` keeps under `<layer>/linear`: w [in + H, 4H], b."""
+
+  def __call__(self, fan_in: int, width: int):
+    w = hk.get_parameter('w', (fan_in, width), init=(
+        hk.initializers.TruncatedNormal(1.0 / np.sqrt(fan_in))))
+    b = hk.get_parameter('b', (width,), init=jnp.zeros)
+    return w, b
+
+
+class _LSTMLayer(hk.Module):
+  """One `hk.LSTM` layer unrolled over a whole sequence at once.
+
+  The same parameters, gates and state as `hk.LSTM` inside `hk.ResetCore`,
+  but the input's share of the gates (x W_x + b) is one matrix product over
+  all T x B rows before the scan, and only the recurrent share (h W_h) stays
+  inside it. The height map makes the input ten times wider than the state,
+  so this takes most of the work, forward and backward, out of T small
+  products.
+  """
+
+  def __init__(self, hidden_size: int, name: str):
+    super().__init__(name=name)
+    self._hidden_size = hidden_size
+
+  def __call__(self, inputs, first, state: hk.LSTMState):
+    input_size = inputs.shape[-1]
+    w, b = _GateWeights(name='linear')(input_size + self._hidden_size,
+                                       4 * self._hidden_size)
+    input_gates = jnp.einsum('tbd,dg->tbg', inputs, w[:input_size]) + b
+    w_hidden = w[input_size:]
+
+    def step(carry, xs):
+      hidden, cell = carry
+      gates, reset = xs
+      keep = jnp.logical_not(reset)[:, None].astype(hidden.dtype)
+      hidden, cell = hidden * keep, cell * keep
+      i, g, f, o = jnp.split(gates + hidden @ w_hidden, 4, axis=-1)
+      # hk.LSTM's gate order (i, g, f, o) and its forget-gate bias of 1.
+      cell = jax.nn.sigmoid(f + 1.0) * cell + jax.nn.sigmoid(i) * jnp.tanh(g)
+      hidden = jax.nn.sigmoid(o) * jnp.tanh(cell)
+      return (hidden, cell), hidden
+
+    (hidden, cell), outputs = jax.lax.scan(
+        step, (state.hidden, state.cell), (input_gates, first))
+    return outputs, hk.LSTMState(hidden=hidden, cell=cell)
+
+
+def unroll(kind: str, hidden_sizes: Sequence[int], inputs, first, state):
+  """Runs the core over `[T, B, D]` inputs, zeroing the state where `first`.
+
+  Sequences (the learner's, T > 1) of the LSTM stack are unrolled layer by
+  layer (`_LSTMLayer`), with the parameters and state of `make_core('lstm',
+  ...)` and its outputs to float32 rounding. A single step (acting, T = 1)
+  goes through `hk.LSTM` itself, so controllers act bit for bit as they did
+  when their results were recorded.
+  """
+  if kind == 'lstm' and inputs.shape[0] > 1:
+    outputs, new_state = inputs, []
+    for i, (size, layer_state) in enumerate(zip(hidden_sizes, state)):
+      outputs, layer_state = _LSTMLayer(size, name=f'lstm_{i}')(
+          outputs, first, layer_state)
+      new_state.append(layer_state)
+    return outputs, tuple(new_state)
+  core = make_core(kind, hidden_sizes)
   return hk.dynamic_unroll(hk.ResetCore(core), (inputs, first), state)
 
 
 def _actor_fn(inputs, first, state, *, action_size, config, residual):
-  core = make_core(config.core, config.hidden_sizes)
-  features, state = unroll(core, inputs, first, state)
+  features, state = unroll(config.core, config.hidden_sizes, inputs, first,
+                           state)
   # A small last layer starts the policy near zero offsets, i.e. near the
   # walker's standing PD targets, instead of at large random targets; a
   # residual's starts at zero, so the composition starts as its base.
@@ -79,8 +142,8 @@ def _actor_fn(inputs, first, state, *, action_size, config, residual):
 
 
 def _critic_fn(inputs, first, state, *, config):
-  core = make_core(config.core, config.critic_hidden_sizes)
-  features, state = unroll(core, inputs, first, state)
+  features, state = unroll(config.core, config.critic_hidden_sizes, inputs,
+                           first, state)
   value = hk.Linear(1, name='value')(features) * config.value_scale
   return jnp.squeeze(value, axis=-1), state
 

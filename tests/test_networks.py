@@ -110,3 +110,51 @@ def test_feed_forward_core_has_no_memory():
 def test_unknown_core_is_refused():
   with pytest.raises(ValueError, match='unknown core'):
     make(core='gru')
+
+
+def _haiku_lstm_unroll(hidden_sizes):
+  """The reference: `hk.LSTM` layers in `hk.DeepRNN`, under `hk.ResetCore`."""
+  import haiku as hk
+
+  def fn(inputs, first, state):
+    core = networks.make_core('lstm', hidden_sizes)
+    return hk.dynamic_unroll(hk.ResetCore(core), (inputs, first), state)
+
+  return hk.without_apply_rng(hk.transform(fn))
+
+
+def _layerwise_unroll(hidden_sizes):
+  import haiku as hk
+  return hk.without_apply_rng(hk.transform(
+      lambda x, f, s: networks.unroll('lstm', hidden_sizes, x, f, s)))
+
+
+def test_layerwise_lstm_has_hk_lstm_parameters_and_outputs():
+  sizes = (6, 4)
+  reference, layerwise = _haiku_lstm_unroll(sizes), _layerwise_unroll(sizes)
+  zero = networks._zero_state_fn('lstm', sizes)
+  obs = jax.random.normal(jax.random.PRNGKey(7), (7, 3, 9))
+  first = np.zeros((7, 3), bool)
+  first[0, 0] = first[4, 1] = first[2, 2] = True
+  # Same names, shapes and initial values from the same key: checkpoints of
+  # either load in the other, and a fresh run starts where it always did.
+  key = jax.random.PRNGKey(11)
+  ref_params = reference.init(key, obs[:1], first[:1], zero(3))
+  params = layerwise.init(key, obs[:1], first[:1], zero(3))
+  assert jax.tree.structure(params) == jax.tree.structure(ref_params)
+  for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(ref_params)):
+    np.testing.assert_array_equal(a, b)
+  # Same outputs and final state from a carried (non-zero) state with
+  # resets in mid-sequence; biases made non-zero so they are exercised.
+  params = jax.tree.map(lambda p: p + 0.1, params)
+  state = random_state(zero(3), 12)
+  ref_out, ref_state = reference.apply(params, obs, first, state)
+  out, new_state = layerwise.apply(params, obs, first, state)
+  np.testing.assert_allclose(out, ref_out, rtol=1e-5, atol=1e-6)
+  for a, b in zip(jax.tree.leaves(new_state), jax.tree.leaves(ref_state)):
+    np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+  # The gradients the learner takes agree as well.
+  grad = jax.grad(lambda p, t: jnp.sum(t.apply(p, obs, first, state)[0] ** 2))
+  for a, b in zip(jax.tree.leaves(grad(params, layerwise)),
+                  jax.tree.leaves(grad(params, reference))):
+    np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)

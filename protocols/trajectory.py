@@ -274,7 +274,11 @@ def draw(path, rows, title=""):
     if r["controller"] not in here:
       here.append(r["controller"])
   ax.set_xticks(sorted(names))
-  ax.set_xticklabels([f"{s:,}\n" + "\n".join(names[s]) for s in sorted(names)], fontsize=7)
+  # A snapshot's name (controller@samples) repeats its tick's number; only
+  # the base and the shipped controller are named under theirs, so that
+  # close snapshots' labels do not run into each other.
+  ax.set_xticklabels([f"{s:,}\n" + "\n".join(n for n in names[s] if "@" not in n)
+                      for s in sorted(names)], fontsize=7)
   ax.margins(x=0.12)
   ax.set_xlabel("training samples")
   ax.set_ylabel("67 % rule threshold (difficulty)")

@@ -118,6 +118,13 @@ def unroll(kind: str, hidden_sizes: Sequence[int], inputs, first, state):
           outputs, first, layer_state)
       new_state.append(layer_state)
     return outputs, tuple(new_state)
+  return stepwise_unroll(kind, hidden_sizes, inputs, first, state)
+
+
+def stepwise_unroll(kind: str, hidden_sizes: Sequence[int], inputs, first, state):
+  """`make_core(kind, ...)` stepped by `hk.dynamic_unroll` under `hk.ResetCore`:
+  what `unroll` does for a single step, and the reference its layer-wise
+  sequences are tested and benchmarked against."""
   core = make_core(kind, hidden_sizes)
   return hk.dynamic_unroll(hk.ResetCore(core), (inputs, first), state)
 

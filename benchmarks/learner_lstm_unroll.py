@@ -54,14 +54,6 @@ def synthetic_rollout(config, observation_size, action_size, zero_state,
       chunk_states=chunk_states)
 
 
-def haiku_unroll(kind, hidden_sizes, inputs, first, state):
-  """The baseline: `hk.LSTM` layers stepped together by `hk.dynamic_unroll`."""
-  import haiku as hk  # pylint: disable=g-import-not-at-top
-  from agents import networks  # pylint: disable=g-import-not-at-top
-  core = networks.make_core(kind, hidden_sizes)
-  return hk.dynamic_unroll(hk.ResetCore(core), (inputs, first), state)
-
-
 def time_learner(unroll, config, observation_size, action_size, maps,
                  repeats):
   from unittest import mock  # pylint: disable=g-import-not-at-top
@@ -108,7 +100,7 @@ def main():
   print(f'{args.task}: {observation_size} inputs, {action_size} actions, '
         f'{config.samples_per_iteration} samples per iteration, '
         f'{config.num_epochs} epochs x {config.num_minibatches} minibatches')
-  baseline = time_learner(haiku_unroll, config, observation_size,
+  baseline = time_learner(networks_lib.stepwise_unroll, config, observation_size,
                           action_size, maps, args.repeats)
   layerwise = time_learner(networks_lib.unroll, config, observation_size,
                            action_size, maps, args.repeats)

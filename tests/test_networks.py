@@ -115,12 +115,8 @@ def test_unknown_core_is_refused():
 def _haiku_lstm_unroll(hidden_sizes):
   """The reference: `hk.LSTM` layers in `hk.DeepRNN`, under `hk.ResetCore`."""
   import haiku as hk
-
-  def fn(inputs, first, state):
-    core = networks.make_core('lstm', hidden_sizes)
-    return hk.dynamic_unroll(hk.ResetCore(core), (inputs, first), state)
-
-  return hk.without_apply_rng(hk.transform(fn))
+  return hk.without_apply_rng(hk.transform(
+      lambda x, f, s: networks.stepwise_unroll('lstm', hidden_sizes, x, f, s)))
 
 
 def _layerwise_unroll(hidden_sizes):

@@ -266,9 +266,14 @@ def _residual_base(residual_path, base_path, deterministic, seed):
 
 def _residual(path, base_controller, deterministic, seed):
   policy = controller_lib.load_policy(path)
-  return residual.ResidualController(
-      base_controller, controller_lib.NetworkController.from_policy(policy, deterministic, seed),
-      int(policy.metadata['action_size']))
+  offset = residual.CommandOffset.from_dict(policy.metadata.get('command_offset'))
+  action_size = int(policy.metadata['action_size']) - (offset is not None)
+  try:
+    return residual.ResidualController(
+        base_controller, controller_lib.NetworkController.from_policy(policy, deterministic, seed),
+        action_size, offset)
+  except ValueError as error:
+    raise checkpoint.CheckpointError(f'{path}: {error}') from error
 
 
 def build(path: str, deterministic: bool = True, seed: int = 0,
@@ -331,7 +336,8 @@ def describe_spec(node) -> str:
   return f'{node["kind"]}({inner})'
 
 
-def load_frozen_base(path: str, layout, action_size: int):
+def load_frozen_base(path: str, layout, action_size: int,
+                     command_offset: Optional[residual.CommandOffset] = None):
   """Loads a blind controller to sit under a residual on a task.
 
   Args:
@@ -339,6 +345,8 @@ def load_frozen_base(path: str, layout, action_size: int):
       whose controller.json is one network.
     layout: the task's observation layout, {name: size} in order.
     action_size: the task's action size (at least the blind controller's).
+    command_offset: the residual's extra output, offsetting one of the
+      base's command inputs (which the base must observe).
 
   Raises:
     CheckpointError: naming the file, when it is missing, unreadable, not
@@ -353,7 +361,16 @@ def load_frozen_base(path: str, layout, action_size: int):
     raise checkpoint.CheckpointError(
         f'{path}: the blind controller has {policy.networks.action_size} '
         f'actions, the task only {action_size}')
-  return residual.FrozenBlind(policy, path, sha256, indices, action_size)
+  command_index = -1
+  if command_offset is not None:
+    base_names = [name for name, _ in residual.blind_layout(policy.metadata, path)]
+    if command_offset.observation not in base_names:
+      raise checkpoint.CheckpointError(
+          f'{path}: the blind controller does not observe {command_offset.observation!r} '
+          f'({base_names}), so no offset of it can reach it')
+    command_index = command_offset.flat_index(layout)
+  return residual.FrozenBlind(policy, path, sha256, indices, action_size,
+                              command_offset, command_index)
 
 
 def recorded_base(metadata: dict, source: str, override: Optional[str] = None) -> str:

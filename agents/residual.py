@@ -34,11 +34,19 @@ metadata ('blind': the path as given, its absolute path, and its checksum);
 `agents.composition` loads the base (`load_frozen_base`), rebuilds a
 controller from the record and refuses a base that is missing or has
 changed (`recorded_base`).
+
+A documented option beyond the study's action space (`CommandOffset`): one
+more residual output that offsets one of the base's command inputs (its
+forward speed), so that the residual can brake or launch the base itself.
+The environment still receives 12 actions; the base sees the offset command,
+the residual and its critic the task's own. A checkpoint trained so says so
+in its metadata ('command_offset'), and the controller built from it acts
+the same way.
 """
 
 import collections
 import dataclasses
-from typing import Mapping, Sequence
+from typing import Mapping, Optional, Sequence
 
 import dm_env
 import jax.numpy as jnp
@@ -93,6 +101,90 @@ def blind_layout(metadata: dict, source: str) -> list:
   return [(name, int(size)) for name, size in layout]
 
 
+@dataclasses.dataclass(frozen=True)
+class CommandOffset:
+  """The residual's extra output, the last one, as an offset of a base input.
+
+  The base sees `observation[index] + limit * tanh(gain * a / limit)`: the
+  offset is `gain * a` near 0 (a residual starting at zero starts as the
+  base) and never more than `limit` either way, so that the base is never
+  asked for a speed far outside what it was trained on. The gain sets how
+  far the exploration noise and each update move the command: both move
+  `a` by about as much as they move a PD-target residual (radians).
+
+  Attributes:
+    observation: the named observation holding the command.
+    index: which of its values (0: the forward speed).
+    limit: the largest offset, in the command's units (m/s).
+    gain: the offset per unit of output near 0.
+  """
+  observation: str = 'command'
+  index: int = 0
+  limit: float = 0.5
+  gain: float = 1.0
+
+  def __post_init__(self):
+    if not isinstance(self.observation, str) or not self.observation:
+      raise ValueError(f'command offset: observation must be a name, got {self.observation!r}')
+    if int(self.index) != self.index or self.index < 0:
+      raise ValueError(f'command offset: index must be a non-negative integer, got {self.index!r}')
+    for name in ('limit', 'gain'):
+      value = getattr(self, name)
+      if not (np.isfinite(value) and value > 0):
+        raise ValueError(f'command offset: {name} must be positive, got {value!r}')
+
+  def offset(self, output, xp=jnp):
+    """The offset the residual's last output `output` stands for."""
+    return self.limit * xp.tanh(self.gain * output / self.limit)
+
+  def flat_index(self, layout: Mapping[str, int]) -> int:
+    """Where the offset input lies in a flat observation of `layout`."""
+    start = 0
+    for name, size in layout.items():
+      if name == self.observation:
+        if self.index >= int(size):
+          raise checkpoint.CheckpointError(
+              f'command offset: {name!r} has {size} values, no index {self.index}')
+        return start + int(self.index)
+      start += int(size)
+    raise checkpoint.CheckpointError(
+        f'command offset: the task observation {dict(layout)} has no {self.observation!r}')
+
+  def to_dict(self) -> dict:
+    return {'observation': self.observation, 'index': int(self.index),
+            'limit': float(self.limit), 'gain': float(self.gain)}
+
+  @classmethod
+  def from_dict(cls, spec: Optional[Mapping]) -> Optional['CommandOffset']:
+    if spec is None:
+      return None
+    try:
+      # A record without a gain is from before the gain existed: gain 1.
+      return cls(str(spec['observation']), int(spec['index']), float(spec['limit']),
+                 float(spec.get('gain', 1.0)))
+    except (KeyError, TypeError, ValueError) as error:
+      raise checkpoint.CheckpointError(
+          f'command_offset {spec!r}: needs observation, index, limit ({error})') from None
+
+
+def mirror_with_offset(maps, offset: CommandOffset, layout: Mapping[str, int]):
+  """The task's mirror maps with the residual's extra output appended.
+
+  The output mirrors as the input it offsets does in the task's observation
+  map (the forward speed keeps its sign, a turn command would flip it).
+  """
+  if maps is None:
+    return None
+  index = offset.flat_index(layout)
+  if int(maps.obs_perm[index]) != index:
+    raise ValueError(f'command offset: the mirror map moves observation {index} '
+                     f'to {int(maps.obs_perm[index])}; an offset needs an input '
+                     'that mirrors onto itself')
+  return dataclasses.replace(
+      maps, act_perm=np.append(maps.act_perm, len(maps.act_perm)).astype(np.int32),
+      act_sign=np.append(maps.act_sign, maps.obs_sign[index]).astype(np.float32))
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class FrozenBlind:
   """A blind controller as the frozen base of a residual controller.
@@ -104,12 +196,21 @@ class FrozenBlind:
     indices: where its observation lies in the task's flat observation.
     action_size: the composition's action size: the blind controller's
       actions come first, the rest get 0.
+    command_offset: the residual's extra output, if it has one.
+    command_index: where that offset goes in the task's flat observation.
   """
   policy: controller_lib.Policy
   path: str
   sha256: str
   indices: np.ndarray
   action_size: int
+  command_offset: Optional[CommandOffset] = None
+  command_index: int = -1
+
+  @property
+  def residual_action_size(self) -> int:
+    """The residual network's outputs: the task's actions, and the offset."""
+    return self.action_size + (self.command_offset is not None)
 
   @property
   def variables(self) -> dict:
@@ -139,6 +240,23 @@ class FrozenBlind:
     padding = self.action_size - mean.shape[-1]
     return jnp.pad(mean[0], ((0, 0), (0, padding))), state
 
+  def act(self, variables, observation, first, state, residual_action):
+    """What the environments receive: the residual plus the base's mean.
+
+    Args:
+      variables, observation, first, state: as `step`.
+      residual_action: [N, residual_action_size] the residual's action.
+
+    Returns:
+      ([N, action_size] environment action, new base state).
+    """
+    if self.command_offset is not None:
+      offset = self.command_offset.offset(residual_action[..., -1])
+      observation = observation.at[..., self.command_index].add(offset)
+      residual_action = residual_action[..., :-1]
+    mean, state = self.step(variables, observation, first, state)
+    return residual_action + mean, state
+
   def record(self) -> dict:
     """What a residual checkpoint's metadata keeps of it ('blind')."""
     # The path as given (relative to where training ran), never the
@@ -155,12 +273,17 @@ class ResidualController(core.Wrapper):
   """
 
   def __init__(self, base: core.Controller,
-               residual: controller_lib.NetworkController, action_size: int):
+               residual: controller_lib.NetworkController, action_size: int,
+               command_offset: Optional[CommandOffset] = None):
     super().__init__(base, residual)
     self.task_options  # pylint: disable=pointless-statement  # refuses a conflict now
     self.base = base
     self.residual = residual
     self._action_size = int(action_size)
+    self.command_offset = command_offset
+    if command_offset is not None and command_offset.observation not in base.observation_names:
+      raise ValueError(f'command offset: the base does not observe '
+                       f'{command_offset.observation!r} ({base.observation_names})')
 
   @property
   def task_name(self) -> str:
@@ -171,8 +294,11 @@ class ResidualController(core.Wrapper):
     return self.residual.deterministic
 
   def describe(self) -> dict:
-    return {'kind': 'residual', 'residual': self.residual.describe(),
-            'base': self.base.describe()}
+    described = {'kind': 'residual', 'residual': self.residual.describe(),
+                 'base': self.base.describe()}
+    if self.command_offset is not None:
+      described['command_offset'] = self.command_offset.to_dict()
+    return described
 
   def base_timestep(self, timestep: dm_env.TimeStep) -> dm_env.TimeStep:
     """The time step as the base sees it (its names only)."""
@@ -184,7 +310,15 @@ class ResidualController(core.Wrapper):
 
   def act(self, timestep: dm_env.TimeStep) -> np.ndarray:
     residual = self.residual.act(timestep)  # Checks the layout first.
-    base = np.asarray(self.base.act(self.base_timestep(timestep)), np.float32)
+    base_timestep = self.base_timestep(timestep)
+    if self.command_offset is not None:
+      # As the batched actor does it: in float32, on the raw observation.
+      name, index = self.command_offset.observation, self.command_offset.index
+      command = np.array(base_timestep.observation[name], np.float32)
+      command[index] += self.command_offset.offset(np.float32(residual[-1]), np)
+      base_timestep.observation[name] = command
+      residual = residual[:-1]
+    base = np.asarray(self.base.act(base_timestep), np.float32)
     # In float32, as the batched actor adds them.
     action = (np.pad(base, (0, self._action_size - base.shape[0]))
               + residual.astype(np.float32))

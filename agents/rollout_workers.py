@@ -42,6 +42,8 @@ class WorkerSpec(NamedTuple):
     seed: the run seed.
     mirror_maps: the task's mirror maps, where the learner uses them.
     blind: the frozen base's (path as given, sha256), or None.
+    command_offset: the residual's command offset (`CommandOffset.to_dict`),
+      or None.
   """
   factory: Callable
   config: Any
@@ -51,6 +53,7 @@ class WorkerSpec(NamedTuple):
   seed: int
   mirror_maps: Any
   blind: Optional[tuple]
+  command_offset: Optional[dict] = None
 
 
 class _PushedVariables:
@@ -73,16 +76,21 @@ class RolloutWorker:
     # pylint: disable=import-outside-toplevel
     from agents import composition
     from agents import networks as networks_lib
+    from agents import residual
     from agents.ppo import acting
     config = spec.config
     frozen = None
+    action_size = spec.action_size
     if spec.blind is not None:
       path, sha256 = spec.blind
-      frozen = composition.load_frozen_base(path, spec.layout, spec.action_size)
+      frozen = composition.load_frozen_base(
+          path, spec.layout, spec.action_size,
+          residual.CommandOffset.from_dict(spec.command_offset))
+      action_size = frozen.residual_action_size
       if frozen.sha256 != sha256:
         raise RuntimeError(f'the base {path} on this node has sha256 {frozen.sha256}, '
                            f'the driver\'s {sha256}')
-    networks = networks_lib.make_networks(spec.observation_size, spec.action_size, config,
+    networks = networks_lib.make_networks(spec.observation_size, action_size, config,
                                           residual=frozen is not None)
 
     def zero_state(batch_size):  # what the learner's zero_state holds

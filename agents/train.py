@@ -16,7 +16,10 @@ given must repeat them); with the same seed the result is the same as an
 uninterrupted run. `--blind` trains a residual controller on a frozen
 blind controller (`agents.residual`); a resumed residual run finds its blind
 controller where the checkpoint recorded it unless --blind says otherwise.
-`--init-from` starts a new run (a curriculum stage, with its own --env and
+`--command-offset LIMIT [--command-offset-gain G]` gives the residual one
+more output, an offset of up to LIMIT m/s (G m/s per unit near 0) to the
+blind controller's forward-speed command (a documented option beyond the
+study's action space; a resumed run keeps its own). `--init-from` starts a new run (a curriculum stage, with its own --env and
 --set) from another run's parameters; its config is the source run's, with
 the --set fields changed:
 
@@ -63,6 +66,16 @@ def _non_negative_int(text: str) -> int:
         f'expected an integer, got {text!r}') from None
   if value < 0:
     raise argparse.ArgumentTypeError(f'expected an integer >= 0, got {value}')
+  return value
+
+
+def _positive_float(text: str) -> float:
+  try:
+    value = float(text)
+  except ValueError:
+    raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
+  if not math.isfinite(value) or value <= 0:
+    raise argparse.ArgumentTypeError(f'expected a number > 0, got {text!r}')
   return value
 
 
@@ -160,6 +173,15 @@ def make_parser() -> argparse.ArgumentParser:
   parser.add_argument('--blind', default=None, metavar='CHECKPOINT',
                       help='train a residual controller on this frozen blind '
                            'controller (checkpoint file or run directory)')
+  parser.add_argument('--command-offset', type=_positive_float, default=None,
+                      metavar='LIMIT',
+                      help='with --blind: the residual also offsets the blind '
+                           'controller\'s forward-speed command, by up to LIMIT '
+                           'm/s (not the study\'s action space)')
+  parser.add_argument('--command-offset-gain', type=_positive_float, default=1.0,
+                      metavar='GAIN',
+                      help='with --command-offset: m/s of offset per unit of the '
+                           'residual\'s output near 0 (default 1)')
   parser.add_argument('--init-from', default=None, metavar='CHECKPOINT',
                       help='start a new run from this checkpoint\'s network '
                            'parameters and observation statistics (a '
@@ -218,6 +240,12 @@ def main(argv=None) -> int:
   checkpoint_path = os.path.join(args.workdir, agents.CHECKPOINT_NAME)
   seed = args.seed
   blind = args.blind
+  from agents import residual
+  command_offset = (residual.CommandOffset(limit=args.command_offset,
+                                           gain=args.command_offset_gain)
+                    if args.command_offset is not None else None)
+  if args.command_offset_gain != 1.0 and args.command_offset is None and not args.resume:
+    parser.error('--command-offset-gain goes with --command-offset')
   try:
     overrides = task_overrides_from(args.env)
     cassie_suite.load(args.task, **overrides).close()  # bad overrides fail here, clearly
@@ -254,6 +282,10 @@ def main(argv=None) -> int:
         seed = int(metadata['seed'])
       if 'blind' in metadata:
         blind = composition.recorded_base(metadata, checkpoint_path, blind)
+      if args.command_offset is not None or args.command_offset_gain != 1.0:
+        parser.error('--command-offset cannot change a run being resumed; '
+                     'it keeps the one it recorded')
+      command_offset = residual.CommandOffset.from_dict(metadata.get('command_offset'))
     elif args.init_from:
       # A stage continues its source's settings; --set says what changes.
       from agents import controller as controller_lib
@@ -265,6 +297,8 @@ def main(argv=None) -> int:
       config = config_from_overrides(args.set)
   except (ValueError, KeyError, checkpoint.CheckpointError) as error:
     parser.error(str(error))
+  if command_offset is not None and blind is None:
+    parser.error('--command-offset goes with --blind: it is an output of a residual')
   if blind is not None:
     try:
       overrides = with_interface_of(blind, overrides)
@@ -283,7 +317,7 @@ def main(argv=None) -> int:
         eval_episodes=args.eval_episodes, show_progress=not args.no_progress,
         task_overrides=overrides, blind=blind, init_from=args.init_from,
         fresh_optimizer=args.fresh_optimizer, snapshot_samples=args.snapshot_every,
-        executor=args.executor, address=args.address)
+        executor=args.executor, address=args.address, command_offset=command_offset)
   except (FileExistsError, FileNotFoundError, ImportError,
           checkpoint.CheckpointError) as error:
     print(f'error: {error}', file=sys.stderr)

@@ -26,6 +26,7 @@ from agents import observations
 from agents import plotting
 from agents import progress as progress_lib
 from agents import composition
+from agents import residual
 from agents import vector_env
 from agents.ppo import agent as agent_lib
 from agents.ppo import config as config_lib
@@ -178,7 +179,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
           init_from: Optional[str] = None,
           fresh_optimizer: bool = False,
           snapshot_samples: Optional[int] = None,
-          executor: str = 'local', address: Optional[str] = None) -> dict:
+          executor: str = 'local', address: Optional[str] = None,
+          command_offset: Optional[residual.CommandOffset] = None) -> dict:
   """Runs (or resumes) training; returns the final evaluation summary.
 
   Args:
@@ -219,6 +221,10 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
       actors). Checkpoints depend on neither: a run resumes on either.
     address: with 'ray', a running cluster ('auto' or HOST:PORT); None
       starts a local Ray sized to `num_workers`.
+    command_offset: with `blind`, the residual has one more output, which
+      offsets one of the blind controller's command inputs
+      (`agents.residual.CommandOffset`; not the study's action space).
+      Recorded in checkpoints; on resume it must be the recorded one.
   """
   if executor not in ('local', 'ray'):
     raise ValueError(f"executor must be 'local' or 'ray', got {executor!r}")
@@ -227,6 +233,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   if executor == 'ray':
     from agents import ray_runtime  # pylint: disable=import-outside-toplevel
     ray_runtime.import_ray()  # a clear error before anything is written
+  if command_offset is not None and blind is None:
+    raise ValueError('a command offset is a residual\'s output: it needs a blind controller')
   task_overrides = dict(task_overrides or {})
   config.validate()
   os.makedirs(workdir, exist_ok=True)
@@ -256,10 +264,16 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   if callable(close):
     close()
 
-  frozen = (composition.load_frozen_base(blind, layout, action_size)
+  frozen = (composition.load_frozen_base(blind, layout, action_size, command_offset)
             if blind is not None else None)
+  if command_offset is not None:
+    mirror_maps = residual.mirror_with_offset(mirror_maps, command_offset, layout)
+  env_action_size = action_size
+  # The networks' (and checkpoints') action size: the residual's outputs.
+  action_size = frozen.residual_action_size if frozen else action_size
   agent = agent_lib.make_agent(config, observation_size, action_size, seed,
                                mirror_maps, frozen)
+  offset_record = command_offset.to_dict() if command_offset is not None else None
   elapsed_before = 0.0
   if init_from is not None and resume:
     raise ValueError('init_from starts a new run; a resumed run already has '
@@ -273,6 +287,12 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
     log(f'started from {stage["path"]} ({stage["total_samples"]} samples '
         'behind it)')
   if resume:
+    # Before the shapes are compared: the offset is what changes them.
+    recorded_offset = checkpoint.read_metadata(checkpoint_path).get('command_offset')
+    if recorded_offset != offset_record:
+      raise checkpoint.CheckpointError(
+          f'{checkpoint_path}: trained with command offset {recorded_offset}, '
+          f'resumed with {offset_record}')
     state, metadata = checkpoint.load(
         checkpoint_path, template=agent.learner.save(),
         expect={'task': task, 'seed': seed,
@@ -314,6 +334,7 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
         'observation_size': observation_size, 'action_size': action_size,
         'mirror_loss': agent.learner.uses_mirror,
         **({'blind': frozen.record()} if frozen else {}),
+        **({'command_offset': offset_record} if offset_record else {}),
         **({'init_from': stage,
             'total_samples': agent.learner.iteration * per_iteration
                              + stage['total_samples']} if stage else {})})
@@ -334,9 +355,10 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
     from agents import rollout_workers  # pylint: disable=import-outside-toplevel
     spec = rollout_workers.WorkerSpec(
         factory=factory, config=config, observation_size=observation_size,
-        action_size=action_size, layout=dict(layout), seed=seed,
+        action_size=env_action_size, layout=dict(layout), seed=seed,
         mirror_maps=mirror_maps if agent.learner.uses_mirror else None,
-        blind=(frozen.path, frozen.sha256) if frozen else None)
+        blind=(frozen.path, frozen.sha256) if frozen else None,
+        command_offset=offset_record)
     pool = (rollout_workers.RayPool(spec, first_seeds, num_workers, address)
             if executor == 'ray' else
             rollout_workers.ProcessPool(spec, first_seeds, num_workers))

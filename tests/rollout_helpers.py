@@ -14,6 +14,7 @@ from agents import composition
 from agents import environment_loop
 from agents import mirror as mirror_lib
 from agents import observations
+from agents import residual
 from agents import rollout_workers
 from agents import training
 from agents import vector_env
@@ -50,17 +51,21 @@ def _assert_rollouts_close(local, on_ray):
       np.testing.assert_allclose(mine, theirs, atol=1e-4, rtol=1e-4, err_msg=name)
 
 
-def in_process_batch(blind_path):
+def in_process_batch(blind_path, command_offset=None):
   """The first batch as one actor collects it on the whole batch, in this
-  process; and what building it took (agent, spec, seeds)."""
+  process; and what building it took (agent, spec, seeds). With a
+  `residual.CommandOffset`, the residual has its extra output."""
   config = config_lib.PPOConfig(**TINY)
   probe = SHORT(seed=0)
   layout = observations.observation_layout(probe.observation_spec())
   size = sum(layout.values())
   mirror_maps = mirror_lib.mirror_maps_of(probe)
   probe.close()
-  frozen = composition.load_frozen_base(blind_path, layout, 12)
-  agent = agent_lib.make_agent(config, size, 12, 0, mirror_maps, frozen)
+  frozen = composition.load_frozen_base(blind_path, layout, 12, command_offset)
+  if command_offset is not None:
+    mirror_maps = residual.mirror_with_offset(mirror_maps, command_offset, layout)
+  agent = agent_lib.make_agent(config, size, frozen.residual_action_size, 0, mirror_maps,
+                               frozen)
   seeds = vector_env.environment_seeds(0, 0, config.num_envs)
   envs = vector_env.InProcessEnvironments(SHORT, seeds)
   environment_loop.EnvironmentLoop(envs, agent.actor).run(config.rollout_length, seeds)
@@ -68,12 +73,13 @@ def in_process_batch(blind_path):
   envs.close()
   spec = rollout_workers.WorkerSpec(SHORT, config, size, 12, dict(layout), 0,
                                     mirror_maps if agent.learner.uses_mirror else None,
-                                    (frozen.path, frozen.sha256))
+                                    (frozen.path, frozen.sha256),
+                                    command_offset and command_offset.to_dict())
   return batch, agent, spec, seeds
 
 
-def assert_first_batch_matches(blind_path, make_pool):
-  local, agent, spec, seeds = in_process_batch(blind_path)
+def assert_first_batch_matches(blind_path, make_pool, command_offset=None):
+  local, agent, spec, seeds = in_process_batch(blind_path, command_offset)
   loop = rollout_workers.WorkerLoop(agent, make_pool(spec, seeds), TINY['rollout_length'])
   try:
     collected, pieces = loop.collect(seeds)

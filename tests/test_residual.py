@@ -14,6 +14,7 @@ import pytest
 import agents
 from agents import checkpoint
 from agents import environment_loop
+from agents import mirror as mirror_lib
 from agents import networks as networks_lib
 from agents import normalization
 from agents import observations
@@ -249,3 +250,195 @@ def test_a_residual_trains_on_the_task_its_blind_controller_was_trained_on(tmp_p
   assert ['walker/heading_frame_velocity', 3] in metadata['observation_layout']
   controller = agents.load_controller(str(tmp_path / 'run'))
   assert controller.task_options == {'observe_velocity': True}
+
+
+# The command offset: a documented option beyond the study's action space.
+
+def test_a_command_offset_starts_at_zero_and_is_bounded():
+  offset = residual.CommandOffset(limit=0.5)
+  np.testing.assert_allclose(offset.offset(np.array([0.0, 0.01, 100.0, -100.0]), np),
+                             [0.0, 0.5 * np.tanh(0.02), 0.5, -0.5])
+  steep = residual.CommandOffset(limit=0.5, gain=5.0)
+  np.testing.assert_allclose(steep.offset(np.array([0.0, 0.001, -0.05]), np),
+                             [0.0, 0.5 * np.tanh(0.01), -0.5 * np.tanh(0.5)])
+  assert offset.flat_index({'walker/robot_state': 35, 'command': 3}) == 35
+  assert residual.CommandOffset(index=2).flat_index({'command': 3, 'clock': 4}) == 2
+  with pytest.raises(checkpoint.CheckpointError, match='no index 3'):
+    residual.CommandOffset(index=3).flat_index({'command': 3})
+  with pytest.raises(checkpoint.CheckpointError, match="has no 'command'"):
+    offset.flat_index({'clock': 4})
+  for bad in (dict(limit=0.0), dict(limit=float('nan')), dict(gain=-1.0), dict(index=-1),
+              dict(observation='')):
+    with pytest.raises(ValueError, match='command offset'):
+      residual.CommandOffset(**bad)
+  assert residual.CommandOffset.from_dict(offset.to_dict()) == offset
+  assert residual.CommandOffset.from_dict(None) is None
+  assert residual.CommandOffset.from_dict(
+      {'observation': 'command', 'index': 0, 'limit': 0.5}).gain == 1.0
+  with pytest.raises(checkpoint.CheckpointError, match='needs observation, index, limit'):
+    residual.CommandOffset.from_dict({'limit': 1.0})
+
+
+def test_the_offset_output_mirrors_as_the_input_it_offsets():
+  maps = mirror_lib.MirrorMaps(
+      obs_perm=np.array([1, 0, 2, 3]), obs_sign=np.array([1., 1., 1., -1.]),
+      act_perm=np.array([1, 0]), act_sign=np.array([1., -1.]))
+  layout = {'legs': 2, 'command': 2}
+  speed = residual.mirror_with_offset(maps, residual.CommandOffset(index=0), layout)
+  np.testing.assert_array_equal(speed.act_perm, [1, 0, 2])
+  np.testing.assert_array_equal(speed.act_sign, [1, -1, 1])
+  turn = residual.mirror_with_offset(maps, residual.CommandOffset(index=1), layout)
+  np.testing.assert_array_equal(turn.act_sign, [1, -1, -1])
+  speed.validate(4, 3)
+  with pytest.raises(ValueError, match='mirrors onto itself'):
+    residual.mirror_with_offset(maps, residual.CommandOffset(index=0), {'command': 2, 'legs': 2})
+  assert residual.mirror_with_offset(None, residual.CommandOffset(), layout) is None
+
+
+def _offset_observation(observation, value):
+  """The blind controller's first 46 values with its forward command offset."""
+  shifted = np.array(observation[..., :46], np.float32)
+  shifted[..., 35] += np.float32(value)
+  return shifted
+
+
+def test_the_acting_step_offsets_the_blind_controllers_command(blind_path):
+  config = config_lib.PPOConfig(**TINY)
+  offset = residual.CommandOffset(limit=0.4, gain=2.0)
+  frozen = composition.load_frozen_base(blind_path, visual_layout(), 12, offset)
+  assert frozen.residual_action_size == 13 and frozen.command_index == 35
+  networks = networks_lib.make_networks(646, 13, config, residual=True)
+  params = networks.init(jax.random.PRNGKey(0))
+  # The residual's mean: only the offset output, at 0.3.
+  params['actor']['mean']['b'] = params['actor']['mean']['b'].at[-1].set(0.3)
+  params['blind'] = frozen.variables
+  step = acting.make_policy_step(networks, config, None, frozen)
+  state = {'actor': networks.actor_initial_state(2),
+           'critic': networks.critic_initial_state(2),
+           'blind': frozen.initial_state(2)}
+  normalizer = normalization.RunningStatistics.create(646).params()
+  shifted = [agents.load_controller(blind_path) for _ in range(2)]
+  plain = [agents.load_controller(blind_path) for _ in range(2)]
+  envs = vector_env.InProcessEnvironments(SHORT_VISUAL, [3, 4])
+  timestep = envs.reset([3, 4])
+  moved = 0.0
+  for t in range(12):
+    output, state = step(params, normalizer, jnp.asarray(timestep.observation),
+                         jnp.asarray(timestep.first()), state,
+                         jax.random.PRNGKey(0), t, deterministic=True)
+    assert output.action.shape == (2, 13) and output.env_action.shape == (2, 12)
+    for i in range(2):
+      row = timestep._replace(step_type=timestep.step_type[i])
+      expected = shifted[i].act(row._replace(observation=_offset_observation(
+          timestep.observation[i], 0.4 * np.tanh(2.0 * 0.3 / 0.4))))
+      np.testing.assert_allclose(output.env_action[i, :10], expected, rtol=1e-5, atol=1e-6)
+      np.testing.assert_array_equal(output.env_action[i, 10:], 0.0)
+      unshifted = plain[i].act(row._replace(observation=timestep.observation[i, :46]))
+      moved = max(moved, float(np.abs(expected - unshifted).max()))
+    timestep = envs.step(np.asarray(output.env_action))
+  envs.close()
+  assert moved > 1e-3  # The offset changed what the blind controller did.
+
+
+@pytest.fixture(scope='module')
+def offset_run(blind_path, tmp_path_factory):
+  """One iteration of a residual with a command offset (mirror loss on)."""
+  workdir = str(tmp_path_factory.mktemp('offset'))
+  training.train(SHORT_VISUAL, 'visual_standard', config_lib.PPOConfig(**TINY), workdir, 1,
+                 num_workers=0, eval_episodes=0, show_progress=False, log=lambda _: None,
+                 blind=blind_path, command_offset=residual.CommandOffset(limit=0.4))
+  return workdir
+
+
+def test_a_controller_with_a_command_offset_acts_as_it_was_trained(blind_path, offset_run):
+  metadata = checkpoint.read_metadata(os.path.join(offset_run, agents.CHECKPOINT_NAME))
+  assert metadata['action_size'] == 13 and metadata['mirror_loss']
+  assert metadata['command_offset'] == {'observation': 'command', 'index': 0, 'limit': 0.4,
+                                        'gain': 1.0}
+  composed = agents.load_controller(offset_run)
+  assert composed.describe()['command_offset'] == metadata['command_offset']
+  params = composed.residual._params  # pylint: disable=protected-access
+  params['mean'] = {'w': jnp.zeros_like(params['mean']['w']),
+                    'b': jnp.zeros(13).at[-1].set(-0.2)}
+  blind = agents.load_controller(blind_path)
+  for timestep in visual_episode_timesteps(0, steps=10):
+    got = composed.act(timestep)
+    assert got.shape == (12,)
+    flat = np.concatenate([np.asarray(v, np.float32).ravel()
+                           for v in list(timestep.observation.values())[:4]])
+    expected = blind.act(timestep._replace(
+        observation=_offset_observation(flat, 0.4 * np.tanh(-0.2 / 0.4))))
+    np.testing.assert_allclose(got[:10], expected, rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(got[10:], 0.0)
+
+
+def test_a_command_offset_is_kept_on_resume_and_needs_a_base(blind_path, offset_run, capsys):
+  with pytest.raises(checkpoint.CheckpointError, match='trained with command offset'):
+    training.train(SHORT_VISUAL, 'visual_standard', config_lib.PPOConfig(**TINY), offset_run,
+                   200, resume=True, num_workers=0, eval_episodes=0, show_progress=False,
+                   log=lambda _: None, blind=blind_path)
+  with pytest.raises(ValueError, match='needs a blind controller'):
+    training.train(SHORT_VISUAL, 'visual_standard', config_lib.PPOConfig(**TINY), offset_run,
+                   200, command_offset=residual.CommandOffset())
+  with pytest.raises(SystemExit):
+    train.main(['--task', 'visual_standard', '--samples', '10', '--workdir', offset_run + '_x',
+                '--command-offset', '0.5', '--no-progress'])
+  assert '--command-offset goes with --blind' in capsys.readouterr().err
+  with pytest.raises(SystemExit):
+    train.main(['--task', 'visual_standard', '--samples', '10', '--workdir', offset_run,
+                '--resume', '--command-offset', '0.5', '--no-progress'])
+  assert 'keeps the one it recorded' in capsys.readouterr().err
+  with pytest.raises(SystemExit):
+    train.main(['--task', 'visual_standard', '--samples', '10', '--workdir', offset_run + '_z',
+                '--blind', blind_path, '--command-offset-gain', '3', '--no-progress'])
+  assert '--command-offset-gain goes with --command-offset' in capsys.readouterr().err
+  with pytest.raises(SystemExit):
+    train.main(['--task', 'visual_standard', '--samples', '10', '--workdir', offset_run + '_y',
+                '--blind', blind_path, '--command-offset', '-1', '--no-progress'])
+  assert 'expected a number > 0' in capsys.readouterr().err
+
+
+def test_the_offset_probe_reports_the_offset_the_residual_asks_for(offset_run):
+  """tools/command_offset_probe.py on a residual whose offset output is fixed."""
+  import importlib.util  # pylint: disable=import-outside-toplevel
+  spec = importlib.util.spec_from_file_location(
+      'command_offset_probe', os.path.join(REPO, 'tools', 'command_offset_probe.py'))
+  probe = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(probe)
+  composed = agents.load_controller(offset_run)
+  params = composed.residual._params  # pylint: disable=protected-access
+  params['mean'] = {'w': jnp.zeros_like(params['mean']['w']),
+                    'b': jnp.zeros(13).at[-1].set(0.25)}
+  env = SHORT_VISUAL(seed=1)
+  offsets, xs = probe.offsets_along_episode(composed, env)
+  env.close()
+  assert len(offsets) == len(xs) == 10  # the 0.2 s episode
+  np.testing.assert_allclose(offsets, 0.4 * np.tanh(0.25 / 0.4), rtol=1e-6)
+  assert composed.residual.act.__func__ is type(composed.residual).act  # put back
+
+
+def test_the_probe_controllers_shift_only_the_forward_command():
+  """tools/probe_controllers.py: the inner controller sees command[0] + shift."""
+  import importlib.util  # pylint: disable=import-outside-toplevel
+  import dm_env  # pylint: disable=import-outside-toplevel
+  from agents import core  # pylint: disable=import-outside-toplevel
+  spec = importlib.util.spec_from_file_location(
+      'probe_controllers', os.path.join(REPO, 'tools', 'probe_controllers.py'))
+  module = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(module)
+
+  class Echo(core.Controller):
+    observation_names = ['command', 'clock']
+    def reset(self):
+      pass
+    def act(self, timestep):
+      return np.concatenate([timestep.observation['command'], timestep.observation['clock']])
+    def describe(self):
+      return {'kind': 'echo'}
+
+  shifted = module.ShiftedCommand(Echo(), -0.3)
+  observation = {'command': np.array([0.8, 0.1, -0.2]), 'clock': np.array([0.5, 0.5])}
+  got = shifted.act(dm_env.restart(observation))
+  np.testing.assert_allclose(got, [0.5, 0.1, -0.2, 0.5, 0.5])
+  np.testing.assert_array_equal(observation['command'], [0.8, 0.1, -0.2])  # not changed
+  assert shifted.observation_names == ['command', 'clock']

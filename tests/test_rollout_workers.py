@@ -6,6 +6,7 @@ import pytest
 
 import agents
 from agents import checkpoint
+from agents import residual
 from agents import rollout_workers
 from agents import training
 
@@ -15,6 +16,17 @@ from rollout_helpers import assert_first_batch_matches, blind_path, in_process_b
 def test_the_first_batch_in_worker_processes_is_the_in_process_one(blind_path):
   assert_first_batch_matches(
       blind_path, lambda spec, seeds: rollout_workers.ProcessPool(spec, seeds, num_workers=2))
+
+
+def test_workers_give_the_residual_its_command_offset(blind_path):
+  offset = residual.CommandOffset(limit=0.4)
+  assert_first_batch_matches(
+      blind_path, lambda spec, seeds: rollout_workers.ProcessPool(spec, seeds, num_workers=2),
+      offset)
+  # (Workers that dropped the offset would step their environments
+  # differently: the observations would not match the in-process batch.)
+  batch, _, _, _ = in_process_batch(blind_path, offset)
+  assert batch.action.shape[-1] == 13
 
 
 def test_a_worker_that_cannot_start_says_why(blind_path):

@@ -157,3 +157,24 @@ def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
                      '0', '--no-progress', '--samples', '512', '--workdir', again,
                      '--resume']) == 0
   assert checkpoint.read_metadata(os.path.join(again, 'checkpoint.npz'))['iterations'] == 4
+
+
+def test_a_residual_with_a_command_offset_ships_with_it(tmp_path):
+  base_run, out = str(tmp_path / 'base'), str(tmp_path / 'controllers' / 'visual')
+  assert train.main(TINY + ['--samples', '64', '--workdir', base_run]) == 0
+  base = str(tmp_path / 'controllers' / 'base')
+  ship_controller.ship(base_run, base)
+  run = str(tmp_path / 'visual')
+  assert train.main(['--task', 'visual_single_gaps', '--blind', base, '--num-workers', '0',
+                     '--eval-episodes', '0', '--no-progress', '--samples', '256',
+                     '--snapshot-every', '128', '--workdir', run, '--command-offset', '0.5',
+                     '--command-offset-gain', '5'] + TINY[len(RUN):]) == 0
+  info = ship_controller.ship(run, out)
+  offset = {'observation': 'command', 'index': 0, 'limit': 0.5, 'gain': 5.0}
+  assert info['command_offset'] == offset
+  assert 'offsetting the base\'s command[0] by up to 0.5 (gain 5)' in composition.read_spec(
+      out)['description']
+  for path in (out, os.path.join(out, 'snapshots', '128.npz')):
+    controller = agents.load_controller(path)
+    assert controller.describe()['command_offset'] == offset
+    assert controller.act(cassie_suite_timestep()).shape == (12,)

@@ -172,7 +172,8 @@ def ship(run_dir, out_dir):
       boundaries=boundaries if len(stages) > 1 else ())
 
   keep = ("task", "task_overrides", "config", "seed", "samples", "iterations",
-          "elapsed_seconds", "code_version", "date", "observation_layout", "blind")
+          "elapsed_seconds", "code_version", "date", "observation_layout", "blind",
+          "command_offset")
   info = {k: metadata[k] for k in keep if k in metadata}
   info["total_samples"] = offset
   first_config = stages[0]["metadata"].get("config") or stages[0].get("config") or {}
@@ -264,9 +265,14 @@ def _write_composition(out_dir, metadata):
     root = {"kind": "residual", "file": WALKER_FILE, "base": {"controller": base}}
   else:
     root = {"kind": "network", "file": WALKER_FILE}
+  description = f"trained on {metadata['task']}"
+  offset = metadata.get("command_offset")
+  if offset:
+    description += (f", its residual also offsetting the base's {offset['observation']}"
+                    f"[{offset['index']}] by up to {offset['limit']:g} (gain "
+                    f"{offset.get('gain', 1.0):g}): beyond the study's actions")
   composition.write_spec(out_dir, {"name": os.path.basename(os.path.normpath(out_dir)),
-                                   "description": f"trained on {metadata['task']}",
-                                   "root": root})
+                                   "description": description, "root": root})
 
 
 def _fit_to_walker(path, walker_metadata):

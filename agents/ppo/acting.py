@@ -41,7 +41,8 @@ class PolicyOutput(NamedTuple):
     log_prob: the log-probability of `action`.
     value: the critic's value.
     env_action: what the environments receive: `action`, plus the blind
-      controller's mean action when there is one.
+      controller's mean action when there is one (`FrozenBlind.act`: a
+      command-offset output goes to the blind controller, not here).
   """
   action: jnp.ndarray
   mean: jnp.ndarray
@@ -97,9 +98,8 @@ def make_policy_step(networks: networks_lib.PPONetworks,
     log_prob = losses.gaussian_log_prob(action, mean, log_std)
     env_action = action
     if blind is not None:
-      blind_action, new_state['blind'] = blind.step(
-          params['blind'], observation, first[0], state['blind'])
-      env_action = action + blind_action
+      env_action, new_state['blind'] = blind.act(
+          params['blind'], observation, first[0], state['blind'], action)
     return (PolicyOutput(action, mean, log_std, log_prob, value, env_action),
             new_state)
 

@@ -355,15 +355,15 @@ def load_frozen_base(path: str, layout, action_size: int,
   path = os.path.normpath(path)
   policy = base_policy(path)
   sha256 = checksum(path)
-  indices = residual.observation_indices(residual.blind_layout(policy.metadata, path),
-                                         layout, path)
+  base_layout = residual.blind_layout(policy.metadata, path)
+  indices = residual.observation_indices(base_layout, layout, path)
   if policy.networks.action_size > action_size:
     raise checkpoint.CheckpointError(
         f'{path}: the blind controller has {policy.networks.action_size} '
         f'actions, the task only {action_size}')
   command_index = -1
   if command_offset is not None:
-    base_names = [name for name, _ in residual.blind_layout(policy.metadata, path)]
+    base_names = [name for name, _ in base_layout]
     if command_offset.observation not in base_names:
       raise checkpoint.CheckpointError(
           f'{path}: the blind controller does not observe {command_offset.observation!r} '

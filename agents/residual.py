@@ -58,6 +58,15 @@ from agents import core
 from agents import normalization
 
 
+def layout_offsets(layout: Mapping[str, int]) -> dict:
+  """{name: (start, size)} of each named part of a flat observation."""
+  offsets, start = {}, 0
+  for name, size in layout.items():
+    offsets[name] = (start, int(size))
+    start += int(size)
+  return offsets
+
+
 def observation_indices(names_and_sizes: Sequence, layout: Mapping[str, int],
                         source: str) -> np.ndarray:
   """Where the named parts of an observation lie in a task's flat one.
@@ -74,10 +83,7 @@ def observation_indices(names_and_sizes: Sequence, layout: Mapping[str, int],
   Raises:
     CheckpointError: a name the task lacks, or one of another size.
   """
-  offsets, start = {}, 0
-  for name, size in layout.items():
-    offsets[name] = (start, int(size))
-    start += int(size)
+  offsets = layout_offsets(layout)
   parts = []
   for name, size in names_and_sizes:
     if offsets.get(name, (0, None))[1] != int(size):
@@ -139,16 +145,15 @@ class CommandOffset:
 
   def flat_index(self, layout: Mapping[str, int]) -> int:
     """Where the offset input lies in a flat observation of `layout`."""
-    start = 0
-    for name, size in layout.items():
-      if name == self.observation:
-        if self.index >= int(size):
-          raise checkpoint.CheckpointError(
-              f'command offset: {name!r} has {size} values, no index {self.index}')
-        return start + int(self.index)
-      start += int(size)
-    raise checkpoint.CheckpointError(
-        f'command offset: the task observation {dict(layout)} has no {self.observation!r}')
+    offsets = layout_offsets(layout)
+    if self.observation not in offsets:
+      raise checkpoint.CheckpointError(
+          f'command offset: the task observation {dict(layout)} has no {self.observation!r}')
+    start, size = offsets[self.observation]
+    if self.index >= size:
+      raise checkpoint.CheckpointError(
+          f'command offset: {self.observation!r} has {size} values, no index {self.index}')
+    return start + int(self.index)
 
   def to_dict(self) -> dict:
     return {'observation': self.observation, 'index': int(self.index),

@@ -77,6 +77,22 @@ def residual_run(blind_path, tmp_path_factory):
   return done, workdir, blind_copy
 
 
+def batched_acting_step(blind_path, command_offset=None, num_envs=2):
+  """The rollouts' jitted acting step on a tiny residual over `blind_path`:
+  (frozen base, params, step, initial state, identity normaliser)."""
+  config = config_lib.PPOConfig(**TINY)
+  frozen = composition.load_frozen_base(blind_path, visual_layout(), 12, command_offset)
+  networks = networks_lib.make_networks(646, frozen.residual_action_size, config, residual=True)
+  params = networks.init(jax.random.PRNGKey(0))
+  params['blind'] = frozen.variables
+  step = acting.make_policy_step(networks, config, None, frozen)
+  state = {'actor': networks.actor_initial_state(num_envs),
+           'critic': networks.critic_initial_state(num_envs),
+           'blind': frozen.initial_state(num_envs)}
+  normalizer = normalization.RunningStatistics.create(646).params()
+  return frozen, params, step, state, normalizer
+
+
 def visual_episode_timesteps(seed, steps=25):
   """Time steps of a short visual task under small random actions."""
   env = SHORT_VISUAL(seed=seed)
@@ -126,20 +142,11 @@ def test_a_zero_residual_acts_as_the_blind_controller(blind_path,
 
 def test_acting_adds_the_blind_controller_and_resets_its_state(blind_path):
   """The batched acting step, as in rollouts: N environments, auto-resets."""
-  config = config_lib.PPOConfig(**TINY)
   envs = vector_env.InProcessEnvironments(SHORT_VISUAL, [3, 4])
-  frozen = composition.load_frozen_base(blind_path, visual_layout(), 12)
-  networks = networks_lib.make_networks(646, 12, config, residual=True)
-  params = networks.init(jax.random.PRNGKey(0))
+  frozen, params, step, state, normalizer = batched_acting_step(blind_path)
   # The residual starts at zero: the composition starts as the blind one.
   for leaf in jax.tree.leaves(params['actor']['mean']):
     np.testing.assert_array_equal(leaf, 0.0)
-  params['blind'] = frozen.variables
-  step = acting.make_policy_step(networks, config, None, frozen)
-  state = {'actor': networks.actor_initial_state(2),
-           'critic': networks.critic_initial_state(2),
-           'blind': frozen.initial_state(2)}
-  normalizer = normalization.RunningStatistics.create(646).params()
   controllers = [agents.load_controller(blind_path) for _ in range(2)]
   timestep = envs.reset([3, 4])
   firsts = 0
@@ -303,20 +310,11 @@ def _offset_observation(observation, value):
 
 
 def test_the_acting_step_offsets_the_blind_controllers_command(blind_path):
-  config = config_lib.PPOConfig(**TINY)
   offset = residual.CommandOffset(limit=0.4, gain=2.0)
-  frozen = composition.load_frozen_base(blind_path, visual_layout(), 12, offset)
+  frozen, params, step, state, normalizer = batched_acting_step(blind_path, offset)
   assert frozen.residual_action_size == 13 and frozen.command_index == 35
-  networks = networks_lib.make_networks(646, 13, config, residual=True)
-  params = networks.init(jax.random.PRNGKey(0))
   # The residual's mean: only the offset output, at 0.3.
   params['actor']['mean']['b'] = params['actor']['mean']['b'].at[-1].set(0.3)
-  params['blind'] = frozen.variables
-  step = acting.make_policy_step(networks, config, None, frozen)
-  state = {'actor': networks.actor_initial_state(2),
-           'critic': networks.critic_initial_state(2),
-           'blind': frozen.initial_state(2)}
-  normalizer = normalization.RunningStatistics.create(646).params()
   shifted = [agents.load_controller(blind_path) for _ in range(2)]
   plain = [agents.load_controller(blind_path) for _ in range(2)]
   envs = vector_env.InProcessEnvironments(SHORT_VISUAL, [3, 4])

@@ -125,11 +125,17 @@ def test_skills_and_the_hold_wrap_the_walker_and_a_new_walker_keeps_them(tmp_pat
   agents.load_controller(out)  # checksums rewritten: it loads
 
 
-def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
+def _shipped_tiny_base(tmp_path):
+  """A one-iteration blind run shipped as controllers/base; (base, out dir)."""
   base_run, out = str(tmp_path / 'base'), str(tmp_path / 'controllers' / 'visual')
   assert train.main(TINY + ['--samples', '64', '--workdir', base_run]) == 0
   base = str(tmp_path / 'controllers' / 'base')
   ship_controller.ship(base_run, base)
+  return base, out
+
+
+def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
+  base, out = _shipped_tiny_base(tmp_path)
   run = str(tmp_path / 'visual')
   assert train.main(['--task', 'visual_single_gaps', '--blind', base, '--num-workers', '0',
                      '--eval-episodes', '0', '--no-progress', '--samples', '384',
@@ -160,10 +166,7 @@ def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
 
 
 def test_a_residual_with_a_command_offset_ships_with_it(tmp_path):
-  base_run, out = str(tmp_path / 'base'), str(tmp_path / 'controllers' / 'visual')
-  assert train.main(TINY + ['--samples', '64', '--workdir', base_run]) == 0
-  base = str(tmp_path / 'controllers' / 'base')
-  ship_controller.ship(base_run, base)
+  base, out = _shipped_tiny_base(tmp_path)
   run = str(tmp_path / 'visual')
   assert train.main(['--task', 'visual_single_gaps', '--blind', base, '--num-workers', '0',
                      '--eval-episodes', '0', '--no-progress', '--samples', '256',

@@ -119,9 +119,13 @@ class NetworkController(core.Controller):
           f'{self._networks.observation_size}')
     first = bool(timestep.first()) or self._fresh
     self._fresh = False
-    self._key, key = jax.random.split(self._key)
+    if self.deterministic:
+      key = self._key  # unused by the mean action: splitting would only cost time
+    else:
+      self._key, key = jax.random.split(self._key)
+    # numpy in, not jnp.asarray: jit converts them itself, without a dispatch each.
     action, self._state = self._step(
-        self._params, jnp.asarray(observation), jnp.asarray(first),
+        self._params, np.asarray(observation, np.float32), np.bool_(first),
         self._state, key, deterministic=self.deterministic)
     return np.asarray(action, np.float64)
 

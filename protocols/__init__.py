@@ -12,6 +12,7 @@ Modules, in the order data flows through them:
   figure      `python -m protocols.figure`: the study's 4 x 4 figure.
   controllers naming, checksumming and loading the controllers under test.
   manifest    manifest.json: definitions, versions, checksums, runs.
+  retire      `python -m protocols.retire`: a reshipped controller's old rows set aside.
   fake_world  a physics-free stand-in scene, for tests and dry runs.
 Beyond the study:
   staircase   the infant labs' up-down staircase (`run --procedure staircase`).

@@ -94,7 +94,8 @@ def merge(old, new):
     if known is not None and known["sha256"] != ref["sha256"]:
       raise ValueError(f"controller {name!r} has changed since these results were written "
                        f"({known['source']} had sha256 {known['sha256'][:12]}..., "
-                       f"{ref['source']} has {ref['sha256'][:12]}...); use another --out")
+                       f"{ref['source']} has {ref['sha256'][:12]}...); use another --out, or set "
+                       f"the old results aside: python -m protocols.retire {name} --out DIR")
     merged["controllers"][name] = ref
   for key, procedure in new["procedures"].items():
     known = merged["procedures"].get(key)
@@ -116,14 +117,19 @@ def update(path, new):
   if os.path.exists(path):
     with open(path) as f:
       new = merge(json.load(f), new)
+  write(path, new)
+  return new
+
+
+def write(path, manifest):
+  """Writes a whole manifest atomically: a reader never sees half of one."""
   temporary = path + ".tmp"
   with open(temporary, "w") as f:
-    json.dump(new, f, indent=1, default=_jsonable)
+    json.dump(manifest, f, indent=1, default=_jsonable)
     f.write("\n")
     f.flush()
     os.fsync(f.fileno())
   os.replace(temporary, path)
-  return new
 
 
 def _jsonable(value):

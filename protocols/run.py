@@ -274,9 +274,17 @@ def run(procedure_list, controller_refs, out, workers, backend=DEFAULT_BACKEND,
   if address is not None and executor != "ray":
     raise ValueError("an address is a Ray cluster's: it goes with executor 'ray'")
   if executor == "ray":
-    from protocols import ray_executor  # pylint: disable=import-outside-toplevel
     from agents import ray_runtime  # pylint: disable=import-outside-toplevel
     ray_runtime.import_ray()  # before any file is touched: a clear error if missing
+  with tables.exclusive(out):
+    return _run_holding(procedure_list, controller_refs, out, workers, backend, progress,
+                        argv, executor, address)
+
+
+def _run_holding(procedure_list, controller_refs, out, workers, backend, progress, argv,
+                 executor, address):
+  if executor == "ray":
+    from protocols import ray_executor  # pylint: disable=import-outside-toplevel
   results = tables.Results(out)
   completed = results.open()
   manifest_lib.update(os.path.join(out, "manifest.json"),

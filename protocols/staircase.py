@@ -296,6 +296,11 @@ def run(procedure_list, controller_refs, out, workers=1, backend=run_lib.DEFAULT
   for p in procedure_list:
     if not isinstance(p, StaircaseProcedure):
       raise ValueError(f"{p.name} is not a staircase procedure (staircase.procedure makes one)")
+  with tables.exclusive(out):
+    return _run_holding(procedure_list, controller_refs, out, backend, progress, argv)
+
+
+def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
   results = tables.Results(out)
   results.open()
   manifest_lib.update(os.path.join(out, "manifest.json"),

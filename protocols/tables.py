@@ -9,7 +9,9 @@ synced) just before it, so footfalls whose trial row never made it are
 orphans, which `drop_orphans` removes on restart: nothing is lost, repeated
 or duplicated.
 """
+import contextlib
 import csv
+import fcntl
 import io
 import math
 import os
@@ -197,6 +199,31 @@ def _sync_directory(path):
     os.fsync(fd)
   finally:
     os.close(fd)
+
+
+@contextlib.contextmanager
+def exclusive(directory):
+  """Holds results directory `directory` for one writer at a time.
+
+  Two runs appending to the same tables would run the same missing trials
+  twice and write each twice. The lock is flock on the directory itself: no
+  file is left behind, and the kernel drops it when the holder dies, even
+  by kill -9, so a crashed run never blocks its rerun.
+
+  Raises:
+    ValueError: if another process holds it.
+  """
+  os.makedirs(directory, exist_ok=True)
+  fd = os.open(directory, os.O_RDONLY)
+  try:
+    try:
+      fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+      raise ValueError(f"{directory}: another run is writing these results; let it end "
+                       "(or stop it), then run again") from None
+    yield
+  finally:
+    os.close(fd)  # releases the lock
 
 
 class Results:

@@ -57,6 +57,16 @@ def test_deterministic_by_default_and_reset_forgets(workdir):
   assert not np.allclose(first, episode_actions(noisy, seed=2))
 
 
+def test_sampled_actions_draw_fresh_noise_each_step(workdir):
+  # The mean action skips the key split; sampling must still advance the key.
+  noisy = agents.load_controller(str(workdir), deterministic=False)
+  timestep = toy_envs.PointMass(seed=4).reset()
+  noisy.reset()
+  one = noisy.act(timestep)
+  noisy.reset()
+  assert not np.allclose(one, noisy.act(timestep))
+
+
 def test_controller_acts_with_the_trained_mean(workdir):
   # Same numbers as the learner's own actor network on the same inputs.
   controller = agents.load_controller(str(workdir))

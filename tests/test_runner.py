@@ -154,3 +154,38 @@ def test_a_worker_builds_each_scene_with_its_controllers_task_options(monkeypatc
     chunk = run.Chunk(procedure, ref, 0, (0,))
     list(worker.run(chunk))
   assert calls == [("blind", ()), ("blind", ({"observe_velocity": True},))]
+
+
+def test_a_second_writer_of_the_same_directory_is_refused(tmp_path, capsys):
+  # Two runs appending to one directory would run and write the same trials twice.
+  out = str(tmp_path)
+  gaps = procedures.get("gaps", levels=1, trials=1)
+  with tables.exclusive(out):
+    with pytest.raises(ValueError, match="another run is writing"):
+      run.run([gaps], ZERO, out, workers=1, backend=FAKE, progress=False)
+    with pytest.raises(SystemExit) as exit_info:
+      run.main(["gaps", "--controllers", "scripted:zero", "--out", out, "--quiet",
+                "--backend", FAKE, "--no-figure"])
+    assert exit_info.value.code == 2
+    assert "another run is writing" in capsys.readouterr().err
+    assert not os.path.exists(os.path.join(out, "trials.csv"))  # refused before any write
+  assert len(run.run([gaps], ZERO, out, workers=1, backend=FAKE, progress=False)) == 1
+  assert os.listdir(out) and not [n for n in os.listdir(out) if "lock" in n]
+
+
+def test_the_lock_dies_with_its_holder(tmp_path):
+  out = str(tmp_path)
+  holder = subprocess.Popen(
+      [sys.executable, "-c", "import sys, time; from protocols import tables\n"
+       "with tables.exclusive(sys.argv[1]):\n  print('held', flush=True); time.sleep(60)", out],
+      cwd=ROOT, stdout=subprocess.PIPE, text=True)
+  try:
+    assert holder.stdout.readline().strip() == "held"
+    with pytest.raises(ValueError, match="another run"):
+      with tables.exclusive(out):
+        pass
+  finally:
+    holder.kill()
+    holder.wait()
+  with tables.exclusive(out):  # kill -9 released it
+    pass

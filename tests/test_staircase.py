@@ -183,3 +183,11 @@ def test_the_cli_runs_a_staircase_next_to_a_sweep(tmp_path, capsys):
     run.main(["gaps", "--procedure", "staircase", "--levels", "1"] + common)
   assert exit_info.value.code == 2
   assert "at least 2 levels" in capsys.readouterr().err
+
+
+def test_a_staircase_refuses_a_directory_another_run_writes(tmp_path):
+  out = str(tmp_path)
+  with tables.exclusive(out):
+    with pytest.raises(ValueError, match="another run is writing"):
+      staircase.run([staircase.procedure("slopes")], ZERO, out, backend=FAKE, progress=False)
+  assert not os.path.exists(os.path.join(out, "trials.csv"))

@@ -8,6 +8,11 @@ percentile bootstrap of the mean (1000 resamples, seeded) for the others.
 Every trial with a defined value counts, whatever its outcome. Trials at
 the same difficulty are pooled whatever run or size they came from.
 Writes figure.png and figure.pdf into the results directory.
+
+  python -m protocols.figure study/ [--controllers a,b,...] [--name figure]
+
+`--controllers` draws those alone, in that order (legend and colours);
+`--name` is the files' stem, so a directory can hold several figures.
 """
 import argparse
 import os
@@ -67,11 +72,24 @@ def _natural_axis(ax, rows, apparatus):
   top.tick_params(labelsize=7)
 
 
-def draw(directory, formats=("png", "pdf")):
-  """Draws the figure from directory/trials.csv; returns the paths written."""
+def draw(directory, formats=("png", "pdf"), controllers=None, name="figure"):
+  """Draws the figure from directory/trials.csv; returns the paths written.
+
+  `controllers` (names) draws only those, in that order; default: every
+  controller, sorted.
+  Raises:
+    ValueError: if a named controller has no trials there.
+  """
   rows = tables.read_trials(os.path.join(directory, "trials.csv"))
   rng = np.random.default_rng(BOOTSTRAP_SEED)
-  controller_names = sorted({r["controller"] for r in rows})
+  if controllers is None:
+    controller_names = sorted({r["controller"] for r in rows})
+  else:
+    controller_names = list(controllers)
+    missing = sorted(set(controller_names) - {r["controller"] for r in rows})
+    if missing:
+      raise ValueError(f"no trials of {', '.join(missing)} in {directory}")
+    rows = [r for r in rows if r["controller"] in set(controller_names)]
   colours = {n: plt.cm.tab10(i % 10) for i, n in enumerate(controller_names)}
   figure, axes = plt.subplots(len(ROWS), len(COLUMNS), figsize=(14, 12), sharex=True,
                               squeeze=False)
@@ -95,7 +113,9 @@ def draw(directory, formats=("png", "pdf")):
         ax.text(0.5, 0.5, "no trials", ha="center", va="center", transform=ax.transAxes,
                 color="0.5")
         continue
-      for controller, (d, value, lo, hi) in curves(mine, measure, rng).items():
+      drawn = curves(mine, measure, rng)
+      for controller in (n for n in controller_names if n in drawn):
+        d, value, lo, hi = drawn[controller]
         ax.plot(d, value, color=colours[controller], lw=1.5, label=controller)
         ax.fill_between(d, lo, hi, color=colours[controller], alpha=0.2, lw=0)
   handles = [plt.Line2D([], [], color=colours[n], lw=2) for n in controller_names]
@@ -105,7 +125,7 @@ def draw(directory, formats=("png", "pdf")):
   figure.tight_layout(rect=(0, 0.04, 1, 1))
   paths = []
   for extension in formats:
-    path = os.path.join(directory, f"figure.{extension}")
+    path = os.path.join(directory, f"{name}.{extension}")
     figure.savefig(path, dpi=150)
     paths.append(path)
   plt.close(figure)
@@ -116,10 +136,20 @@ def main(argv=None):
   parser = argparse.ArgumentParser(prog="python -m protocols.figure",
                                    description=__doc__.split("\n")[0])
   parser.add_argument("results", nargs="?", default="results")
+  parser.add_argument("--controllers", help="comma-separated controller names, drawn in "
+                      "this order (default: all)")
+  parser.add_argument("--name", default="figure", help="file stem (default: figure)")
   args = parser.parse_args(argv)
   if not os.path.exists(os.path.join(args.results, "trials.csv")):
     parser.exit(2, f"protocols.figure: no trials.csv in {args.results}\n")
-  for path in draw(args.results):
+  if os.sep in args.name or not args.name:
+    parser.exit(2, f"protocols.figure: --name is a file stem, not a path: {args.name!r}\n")
+  try:
+    paths = draw(args.results, controllers=args.controllers.split(",") if args.controllers
+                 else None, name=args.name)
+  except ValueError as error:
+    parser.exit(2, f"protocols.figure: {error}\n")
+  for path in paths:
     print(path)
   return 0
 

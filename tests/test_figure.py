@@ -47,3 +47,25 @@ def test_cli_without_results_exits_2(tmp_path):
   with pytest.raises(SystemExit) as exit_info:
     figure.main([str(tmp_path)])
   assert exit_info.value.code == 2
+
+
+def test_chosen_controllers_are_drawn_alone_under_their_own_name(tmp_path, monkeypatch):
+  out = str(tmp_path)
+  bridges = procedures.get("bridges", levels=2, trials=1)
+  for name in ("one", "two"):
+    ref = controllers.ControllerRef(name, "scripted:zero", name * 32)
+    run.run([bridges], [ref], out, 1, "protocols.fake_world:make_scene", progress=False)
+  labels = []
+  original = figure.plt.Axes.plot
+  monkeypatch.setattr(figure.plt.Axes, "plot", lambda ax, *a, label=None, **k: (
+      labels.append(label), original(ax, *a, label=label, **k))[1])
+  paths = figure.draw(out, formats=("png",), controllers=["two"], name="only_two")
+  assert paths == [os.path.join(out, "only_two.png")] and os.path.exists(paths[0])
+  assert set(labels) == {"two"}
+  with pytest.raises(ValueError, match="no trials of three"):
+    figure.draw(out, controllers=["two", "three"])
+  with pytest.raises(SystemExit) as exit_info:
+    figure.main([out, "--controllers", "three"])
+  assert exit_info.value.code == 2
+  with pytest.raises(SystemExit):
+    figure.main([out, "--name", "a/b"])

@@ -41,6 +41,7 @@ def test_only_shared_trials_at_the_chosen_levels_pair_and_seeds_must_agree():
   b = _side({(1, 0): "success", (2, 0): "success", (3, 0): "fall"})
   assert [p[0]["level_index"] for p in paired_trials.pairs(a, b)] == [1, 2]
   assert [p[0]["level_index"] for p in paired_trials.pairs(a, b, range(2, 4))] == [2]
+  assert paired_trials.parse_levels("10:13,14") == {10, 11, 12, 14}
   with pytest.raises(ValueError, match="share no trials"):
     paired_trials.pairs(a, b, range(5, 6))
   b[(21, 1, 0)] = _row(1, 0, "success", seed=7)

@@ -36,6 +36,15 @@ def side(spec, default_directory):
   return default_directory, spec
 
 
+def parse_levels(text):
+  """The level indices of 'a:b' (a..b-1), 'n' or a comma list of them."""
+  levels = set()
+  for part in text.split(","):
+    first, sep, last = part.partition(":")
+    levels.update(range(int(first), int(last)) if sep else (int(first),))
+  return levels
+
+
 def load_side(directory, name, procedure):
   """{(levels, level_index, trial_index): row} of one controller on one procedure."""
   path = os.path.join(directory, "trials.csv")
@@ -122,15 +131,15 @@ def main(argv=None):
   parser.add_argument("procedure")
   parser.add_argument("a", help="NAME or DIR:NAME")
   parser.add_argument("b", help="NAME or DIR:NAME")
-  parser.add_argument("--levels", help="a:b, level indices a..b-1 (default: all)")
+  parser.add_argument("--levels", help="a:b (level indices a..b-1), n, or a comma list of "
+                      "them, e.g. 10:13,14 (default: all)")
   args = parser.parse_args(argv)
   levels = None
   if args.levels:
-    first, _, last = args.levels.partition(":")
     try:
-      levels = range(int(first), int(last))
+      levels = parse_levels(args.levels)
     except ValueError:
-      parser.error(f"--levels is a:b, got {args.levels!r}")
+      parser.error(f"--levels is a:b[,c,d:e...], got {args.levels!r}")
   try:
     sides = [side(s, args.results) for s in (args.a, args.b)]
     a, b = (load_side(d, n, args.procedure) for d, n in sides)

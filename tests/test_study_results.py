@@ -1,0 +1,59 @@
+"""Pins of the committed study results (marked `shipped`): `study/` must
+describe the controllers as shipped, whole, with every trial once.
+
+A reshipped controller whose old rows were not retired and rerun fails
+here, before a reader takes its old rows for the new network's.
+"""
+import collections
+import csv
+import json
+import os
+
+import pytest
+
+from protocols import controllers, manifest, tables
+
+pytestmark = pytest.mark.shipped
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+STUDY = os.path.join(ROOT, "study")
+
+
+def _manifest():
+  with open(os.path.join(STUDY, "manifest.json")) as f:
+    return json.load(f)
+
+
+def test_every_controller_in_the_study_is_the_one_shipped():
+  for name, ref in _manifest()["controllers"].items():
+    directory = os.path.join(ROOT, ref["source"])
+    assert os.path.isdir(directory), f"{name}: {ref['source']} is not shipped"
+    assert controllers.checksum(directory) == ref["sha256"], (
+        f"{name} was reshipped after its study rows were written: "
+        f"python -m protocols.retire {name} --out study, then rerun it")
+
+
+def test_each_controller_has_every_study_trial_of_each_procedure_once():
+  procedures = _manifest()["procedures"]
+  with open(os.path.join(STUDY, "trials.csv"), newline="") as f:
+    rows = list(csv.DictReader(f))
+  keys = collections.Counter(tables.row_key(r) for r in rows)
+  assert max(keys.values()) == 1
+  per = collections.Counter((r["controller"], f"{r['procedure']}@{r['levels']}") for r in rows)
+  names = set(_manifest()["controllers"])
+  assert {c for c, _ in per} == names
+  for name in names:
+    for key, procedure in procedures.items():
+      expected = procedure["num_levels"] * procedure["trials_per_level"]
+      assert per[(name, key)] == expected, (name, key)
+
+
+def test_retired_rows_are_archived_with_their_controller_entry():
+  retired = _manifest().get("retired", [])
+  for entry in retired:
+    archive = os.path.join(STUDY, entry["archive"])
+    with open(os.path.join(archive, "controller.json")) as f:
+      assert json.load(f)["sha256"] == entry["sha256"]
+    with open(os.path.join(archive, "trials.csv"), newline="") as f:
+      assert sum(1 for _ in csv.DictReader(f)) == entry["trials"]
+  assert manifest.FORMAT == _manifest()["format"]

@@ -120,9 +120,11 @@ def draw(directory, formats=("png", "pdf"), controllers=None, name="figure"):
         ax.fill_between(d, lo, hi, color=colours[controller], alpha=0.2, lw=0)
   handles = [plt.Line2D([], [], color=colours[n], lw=2) for n in controller_names]
   if handles:
-    figure.legend(handles, controller_names, loc="lower center", ncol=min(8, len(handles)),
+    # Four to a row: eight long names in one row run off the page.
+    figure.legend(handles, controller_names, loc="lower center", ncol=min(4, len(handles)),
                   frameon=False)
-  figure.tight_layout(rect=(0, 0.04, 1, 1))
+  legend_rows = max(1, -(-len(handles) // 4))
+  figure.tight_layout(rect=(0, 0.025 + 0.02 * legend_rows, 1, 1))
   paths = []
   for extension in formats:
     path = os.path.join(directory, f"{name}.{extension}")

@@ -13,6 +13,7 @@ Modules, in the order data flows through them:
   controllers naming, checksumming and loading the controllers under test.
   manifest    manifest.json: definitions, versions, checksums, runs.
   retire      `python -m protocols.retire`: a reshipped controller's old rows set aside.
+  pack        `python -m protocols.pack`: footfalls.csv as one file per controller.
   fake_world  a physics-free stand-in scene, for tests and dry runs.
 Beyond the study:
   staircase   the infant labs' up-down staircase (`run --procedure staircase`).

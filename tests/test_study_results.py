@@ -11,7 +11,7 @@ import os
 
 import pytest
 
-from protocols import controllers, manifest, tables
+from protocols import controllers, manifest, pack, tables
 
 pytestmark = pytest.mark.shipped
 
@@ -57,3 +57,16 @@ def test_retired_rows_are_archived_with_their_controller_entry():
     with open(os.path.join(archive, "trials.csv"), newline="") as f:
       assert sum(1 for _ in csv.DictReader(f)) == entry["trials"]
   assert manifest.FORMAT == _manifest()["format"]
+
+
+def test_footfall_parts_hold_each_trials_footfalls_and_no_others():
+  with open(os.path.join(STUDY, "trials.csv"), newline="") as f:
+    expected = {tables.row_key(r): int(r["footfall_count"]) for r in csv.DictReader(f)}
+  columns = tables.FOOTFALL_COLUMNS
+  index = [columns.index(c) for c in tables.KEY_COLUMNS]
+  counts = collections.Counter(
+      tuple(row[i] for i in index) for row in pack.read_parts(STUDY))
+  assert set(counts) <= set(expected), "footfalls of trials not in trials.csv"
+  wrong = [k for k, n in expected.items() if counts.get(k, 0) != n]
+  assert not wrong, (f"{len(wrong)} trials' footfalls differ from footfall_count, e.g. "
+                     f"{wrong[0]}: python -m protocols.pack study")

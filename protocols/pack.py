@@ -1,0 +1,157 @@
+"""`python -m protocols.pack DIR` / `--unpack DIR`: footfalls.csv as one file per controller.
+
+footfalls.csv is the largest table (tens of MB at the study size) and a
+committed compressed copy of it changes whole whenever any one controller's
+rows are rerun. Packing writes `DIR/footfalls/<controller>.csv.gz`, one per
+controller, each byte-for-byte reproducible (gzip with no name and no
+time), so a rerun of one controller changes one small file and the others
+keep their bytes. Unpacking rebuilds footfalls.csv from the parts, for a
+replay, a carpet or a resumed run.
+
+Pack holds the directory as a protocol run does (tables.exclusive). Unpack
+never overwrites rows: an existing footfalls.csv is left alone when it holds
+the parts' rows already, and refused when it holds anything else.
+"""
+import argparse
+import csv
+import gzip
+import io
+import os
+import sys
+
+from protocols import tables
+
+PARTS = "footfalls"
+SUFFIX = ".csv.gz"
+
+
+def part_name(controller):
+  """The file name of a controller's part (its name, made safe for a path)."""
+  return controller.replace(":", "_").replace("/", "_") + SUFFIX
+
+
+def _lines(rows):
+  buffer = io.StringIO()
+  writer = csv.writer(buffer, lineterminator="\n")
+  for row in rows:
+    writer.writerow(row)
+  return buffer.getvalue()
+
+
+def _read_raw(path, opener=open):
+  """(header, rows as lists of strings) of a footfalls table."""
+  with opener(path, "rt", newline="") as f:
+    reader = csv.reader(f)
+    header = tuple(next(reader, ()))
+    if header != tables.FOOTFALL_COLUMNS:
+      raise ValueError(f"{path}: header is not footfalls.csv's "
+                       f"({', '.join(tables.FOOTFALL_COLUMNS)})")
+    return list(reader)
+
+
+def _write_part(path, rows):
+  """Writes one part atomically; the same rows always give the same bytes."""
+  data = _lines([tables.FOOTFALL_COLUMNS] + rows).encode()
+  temporary = path + ".tmp"
+  with open(temporary, "wb") as raw:
+    with gzip.GzipFile(filename="", mode="wb", fileobj=raw, compresslevel=9, mtime=0) as f:
+      f.write(data)
+    raw.flush()
+    os.fsync(raw.fileno())
+  os.replace(temporary, path)
+
+
+def pack(directory):
+  """Splits DIR/footfalls.csv into DIR/footfalls/<controller>.csv.gz.
+
+  footfalls.csv itself is only read. Parts of controllers no longer in footfalls.csv are removed (their rows
+  are not in the table any more: a retired controller's are in its archive).
+  Returns {controller: rows written}.
+  Raises:
+    ValueError: if DIR has no footfalls.csv or it is not a footfalls table.
+  """
+  source = os.path.join(directory, "footfalls.csv")
+  if not os.path.exists(source):
+    raise ValueError(f"{directory} has no footfalls.csv to pack")
+  column = tables.FOOTFALL_COLUMNS.index("controller")
+  with tables.exclusive(directory):
+    by_controller = {}
+    for number, row in enumerate(_read_raw(source), start=2):
+      if len(row) != len(tables.FOOTFALL_COLUMNS):
+        raise ValueError(f"{source}: line {number} has {len(row)} fields, expected "
+                         f"{len(tables.FOOTFALL_COLUMNS)} (a torn line: a protocol run "
+                         "into this directory repairs it)")
+      by_controller.setdefault(row[column], []).append(row)
+    names = {part_name(c): c for c in by_controller}
+    if len(names) != len(by_controller):
+      raise ValueError(f"{directory}: two controllers share a part's file name")
+    parts = os.path.join(directory, PARTS)
+    os.makedirs(parts, exist_ok=True)
+    for file_name, controller in names.items():
+      _write_part(os.path.join(parts, file_name), by_controller[controller])
+    for file_name in os.listdir(parts):
+      if file_name.endswith(SUFFIX) and file_name not in names:
+        os.remove(os.path.join(parts, file_name))
+  return {c: len(rows) for c, rows in by_controller.items()}
+
+
+def read_parts(directory):
+  """Every row of DIR/footfalls/*.csv.gz, parts in file-name order."""
+  parts = os.path.join(directory, PARTS)
+  if not os.path.isdir(parts):
+    raise ValueError(f"{directory} has no {PARTS}/ to unpack")
+  rows = []
+  for file_name in sorted(os.listdir(parts)):
+    if file_name.endswith(SUFFIX):
+      rows.extend(_read_raw(os.path.join(parts, file_name), gzip.open))
+  return rows
+
+
+def unpack(directory):
+  """Rebuilds DIR/footfalls.csv from its parts.
+
+  Returns the number of rows written (0 when footfalls.csv already held them).
+  Raises:
+    ValueError: if there are no parts, or footfalls.csv exists with other rows.
+  """
+  rows = read_parts(directory)
+  target = os.path.join(directory, "footfalls.csv")
+  with tables.exclusive(directory):
+    if os.path.exists(target):
+      existing = _read_raw(target)
+      if sorted(existing) == sorted(rows):
+        return 0
+      raise ValueError(f"{target} exists and holds other rows than {PARTS}/ "
+                       f"({len(existing)} against {len(rows)}): move it away first")
+    temporary = target + ".tmp"
+    with open(temporary, "w", newline="") as f:
+      f.write(_lines([tables.FOOTFALL_COLUMNS] + rows))
+      f.flush()
+      os.fsync(f.fileno())
+    os.replace(temporary, target)
+  return len(rows)
+
+
+def main(argv=None):
+  parser = argparse.ArgumentParser(prog="python -m protocols.pack",
+                                   description=__doc__.split("\n")[0])
+  parser.add_argument("directory", help="a results directory")
+  parser.add_argument("--unpack", action="store_true",
+                      help="rebuild footfalls.csv from footfalls/ instead")
+  args = parser.parse_args(argv)
+  try:
+    if args.unpack:
+      count = unpack(args.directory)
+      print(f"{args.directory}/footfalls.csv: " +
+            (f"{count} rows written" if count else "already holds every part's rows"))
+    else:
+      for controller, count in sorted(pack(args.directory).items()):
+        print(f"{controller}: {count} footfalls -> "
+              f"{os.path.join(args.directory, PARTS, part_name(controller))}")
+  except ValueError as error:
+    parser.exit(2, f"protocols.pack: {error}\n")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,84 @@
+"""footfalls.csv packed one file per controller and unpacked back, losing nothing."""
+import csv
+import os
+import shutil
+
+import pytest
+
+from protocols import controllers, pack, procedures, run
+
+FAKE = "protocols.fake_world:make_scene"
+ZERO = controllers.ControllerRef("zero", "scripted:zero", "a" * 64)
+OTHER = controllers.ControllerRef("lab:other", "scripted:zero", "b" * 64)
+STUDY = [procedures.get("gaps", levels=2, trials=2)]
+
+
+def _results(out):
+  run.run(STUDY, [ZERO, OTHER], out, workers=1, backend=FAKE, progress=False)
+  with open(os.path.join(out, "footfalls.csv"), newline="") as f:
+    return list(csv.DictReader(f))
+
+
+def _bytes(path):
+  with open(path, "rb") as f:
+    return f.read()
+
+
+def test_pack_writes_one_reproducible_part_per_controller_and_unpack_restores_rows(tmp_path):
+  out = str(tmp_path / "results")
+  rows = _results(out)
+  original = _bytes(os.path.join(out, "footfalls.csv"))
+  counts = pack.pack(out)
+  assert counts == {"zero": sum(r["controller"] == "zero" for r in rows),
+                    "lab:other": sum(r["controller"] == "lab:other" for r in rows)}
+  assert min(counts.values()) > 0
+  parts = os.path.join(out, "footfalls")
+  assert sorted(os.listdir(parts)) == ["lab_other.csv.gz", "zero.csv.gz"]
+  assert _bytes(os.path.join(out, "footfalls.csv")) == original  # only read
+  first = _bytes(os.path.join(parts, "zero.csv.gz"))
+  pack.pack(out)
+  assert _bytes(os.path.join(parts, "zero.csv.gz")) == first  # no time, no name inside
+
+  # A fresh checkout has the parts only: unpacking gives every row back.
+  clone = str(tmp_path / "clone")
+  shutil.copytree(parts, os.path.join(clone, "footfalls"))
+  assert pack.unpack(clone) == len(rows)
+  with open(os.path.join(clone, "footfalls.csv"), newline="") as f:
+    restored = list(csv.DictReader(f))
+  key = lambda r: tuple(sorted(r.items()))
+  assert sorted(restored, key=key) == sorted(rows, key=key)
+  assert pack.unpack(clone) == 0  # already there: nothing written
+
+
+def test_unpack_refuses_to_overwrite_other_rows_and_pack_drops_retired_parts(tmp_path):
+  out = str(tmp_path)
+  _results(out)
+  pack.pack(out)
+  table = os.path.join(out, "footfalls.csv")
+  with open(table) as f:
+    lines = f.readlines()
+  with open(table, "w") as f:
+    f.writelines(lines[:-1])  # one row fewer than the parts
+  kept = _bytes(table)
+  with pytest.raises(ValueError, match="other rows"):
+    pack.unpack(out)
+  assert _bytes(table) == kept
+
+  # The packed table without one controller (retired) leaves no part of it behind.
+  with open(table, "w") as f:
+    f.writelines([lines[0]] + [l for l in lines[1:] if ",zero," not in l])
+  assert set(pack.pack(out)) == {"lab:other"}
+  assert os.listdir(os.path.join(out, "footfalls")) == ["lab_other.csv.gz"]
+
+
+def test_pack_refuses_a_torn_table_and_a_directory_without_one(tmp_path):
+  with pytest.raises(ValueError, match="no footfalls.csv"):
+    pack.pack(str(tmp_path))
+  with pytest.raises(ValueError, match="no footfalls/"):
+    pack.unpack(str(tmp_path))
+  _results(str(tmp_path))
+  with open(os.path.join(tmp_path, "footfalls.csv"), "a") as f:
+    f.write("gaps,gap,2\n")
+  with pytest.raises(ValueError, match="torn line"):
+    pack.pack(str(tmp_path))
+  assert not os.path.exists(os.path.join(tmp_path, "footfalls"))

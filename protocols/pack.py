@@ -21,7 +21,7 @@ import sys
 
 from protocols import tables
 
-PARTS = "footfalls"
+PARTS = tables.PACKED_FOOTFALLS
 SUFFIX = ".csv.gz"
 
 
@@ -82,6 +82,7 @@ def pack(directory):
                          f"{len(tables.FOOTFALL_COLUMNS)} (a torn line: a protocol run "
                          "into this directory repairs it)")
       by_controller.setdefault(row[column], []).append(row)
+    _check_complete(directory, [r for rows in by_controller.values() for r in rows])
     names = {part_name(c): c for c in by_controller}
     if len(names) != len(by_controller):
       raise ValueError(f"{directory}: two controllers share a part's file name")
@@ -93,6 +94,34 @@ def pack(directory):
       if file_name.endswith(SUFFIX) and file_name not in names:
         os.remove(os.path.join(parts, file_name))
   return {c: len(rows) for c, rows in by_controller.items()}
+
+
+def mismatches(directory, rows):
+  """(trial keys whose footfall rows in `rows` are not their trials.csv
+  footfall_count, keys of rows whose trial is not in trials.csv)."""
+  trials_path = os.path.join(directory, "trials.csv")
+  if not os.path.exists(trials_path):
+    raise ValueError(f"{directory} has no trials.csv: not a results directory")
+  index = [tables.FOOTFALL_COLUMNS.index(c) for c in tables.KEY_COLUMNS]
+  counts = {}
+  for row in rows:
+    key = tuple(row[i] for i in index)
+    counts[key] = counts.get(key, 0) + 1
+  with open(trials_path, newline="") as f:
+    expected = {tables.row_key(r): int(r["footfall_count"]) for r in csv.DictReader(f)}
+  wrong = sorted(k for k, n in expected.items() if counts.get(k, 0) != n)
+  return wrong, sorted(set(counts) - set(expected))
+
+
+def _check_complete(directory, rows):
+  """Packing a table that lacks rows would overwrite the parts that hold them."""
+  wrong, orphans = mismatches(directory, rows)
+  if wrong or orphans:
+    raise ValueError(
+        f"{directory}: footfalls.csv does not match trials.csv ({len(wrong)} trials with "
+        f"other footfalls than their footfall_count, {len(orphans)} footfalls of trials not "
+        "in it): unpack before running into a packed directory, and let a run end or "
+        "repair it before packing")
 
 
 def read_parts(directory):

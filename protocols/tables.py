@@ -33,6 +33,8 @@ FOOTFALL_COLUMNS = (
     "x", "y", "z", "toe_x", "toe_to_near_edge", "walkway_margin", "surface", "label",
     "steps_from_edge")
 KEY_COLUMNS = ("procedure", "apparatus", "levels", "level_index", "controller", "trial_index")
+# footfalls.csv's committed form, one gzip per controller (protocols.pack).
+PACKED_FOOTFALLS = "footfalls"
 
 
 def _text(value):
@@ -236,7 +238,16 @@ class Results:
     self.footfalls = AppendOnlyCsv(os.path.join(directory, "footfalls.csv"), FOOTFALL_COLUMNS)
 
   def open(self):
-    """Repairs both files after a crash; returns the set of completed trial keys."""
+    """Repairs both files after a crash; returns the set of completed trial keys.
+
+    Raises:
+      ValueError: if footfalls.csv is packed (protocols.pack) and not unpacked:
+        trials appended now would have footfalls the parts lack.
+    """
+    packed = os.path.join(self.directory, PACKED_FOOTFALLS)
+    if not os.path.exists(self.footfalls.path) and os.path.isdir(packed):
+      raise ValueError(f"{self.directory}: footfalls.csv is packed in {PACKED_FOOTFALLS}/; "
+                       f"python -m protocols.pack --unpack {self.directory} first")
     self.trials.repair()
     self.footfalls.repair()
     completed = set()

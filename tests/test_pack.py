@@ -5,7 +5,7 @@ import shutil
 
 import pytest
 
-from protocols import controllers, pack, procedures, run
+from protocols import controllers, pack, procedures, retire, run
 
 FAKE = "protocols.fake_world:make_scene"
 ZERO = controllers.ControllerRef("zero", "scripted:zero", "a" * 64)
@@ -64,9 +64,10 @@ def test_unpack_refuses_to_overwrite_other_rows_and_pack_drops_retired_parts(tmp
     pack.unpack(out)
   assert _bytes(table) == kept
 
-  # The packed table without one controller (retired) leaves no part of it behind.
+  # A retired controller's part goes: its rows are in the archive now.
   with open(table, "w") as f:
-    f.writelines([lines[0]] + [l for l in lines[1:] if ",zero," not in l])
+    f.writelines(lines)
+  retire.retire(out, "zero")
   assert set(pack.pack(out)) == {"lab:other"}
   assert os.listdir(os.path.join(out, "footfalls")) == ["lab_other.csv.gz"]
 
@@ -82,3 +83,23 @@ def test_pack_refuses_a_torn_table_and_a_directory_without_one(tmp_path):
   with pytest.raises(ValueError, match="torn line"):
     pack.pack(str(tmp_path))
   assert not os.path.exists(os.path.join(tmp_path, "footfalls"))
+
+
+def test_a_run_into_a_packed_directory_waits_for_unpack_and_pack_refuses_a_partial_table(
+    tmp_path):
+  out = str(tmp_path)
+  rows = _results(out)
+  pack.pack(out)
+  parts = {name: _bytes(os.path.join(out, "footfalls", name))
+           for name in os.listdir(os.path.join(out, "footfalls"))}
+  os.remove(os.path.join(out, "footfalls.csv"))  # a fresh checkout: the parts only
+  with pytest.raises(ValueError, match="--unpack"):
+    run.run(STUDY, [ZERO, OTHER], out, workers=1, backend=FAKE, progress=False)
+  # A table holding only some trials' footfalls is refused, the parts kept.
+  with open(os.path.join(out, "footfalls.csv"), "w", newline="") as f:
+    writer = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows[:3])
+  with pytest.raises(ValueError, match="does not match trials.csv"):
+    pack.pack(out)
+  assert {name: _bytes(os.path.join(out, "footfalls", name)) for name in parts} == parts

@@ -154,6 +154,10 @@ def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
   snapshot = os.path.join(out, 'snapshots', '256.npz')
   assert os.path.getsize(snapshot) < os.path.getsize(os.path.join(run, 'snapshots', '256.npz')) / 2
   agents.load_controller(snapshot).act(cassie_suite_timestep())
+  # Reshipping leaves a snapshot shipped before as it was (no new bytes to commit).
+  written = os.stat(snapshot).st_mtime_ns
+  ship_controller.ship(run, out)
+  assert os.stat(snapshot).st_mtime_ns == written
   # The shipped directory is its run as of the checkpoint: a later session
   # copies it back and resumes.
   import shutil  # pylint: disable=import-outside-toplevel

@@ -60,13 +60,7 @@ def test_retired_rows_are_archived_with_their_controller_entry():
 
 
 def test_footfall_parts_hold_each_trials_footfalls_and_no_others():
-  with open(os.path.join(STUDY, "trials.csv"), newline="") as f:
-    expected = {tables.row_key(r): int(r["footfall_count"]) for r in csv.DictReader(f)}
-  columns = tables.FOOTFALL_COLUMNS
-  index = [columns.index(c) for c in tables.KEY_COLUMNS]
-  counts = collections.Counter(
-      tuple(row[i] for i in index) for row in pack.read_parts(STUDY))
-  assert set(counts) <= set(expected), "footfalls of trials not in trials.csv"
-  wrong = [k for k, n in expected.items() if counts.get(k, 0) != n]
+  wrong, orphans = pack.mismatches(STUDY, pack.read_parts(STUDY))
+  assert not orphans, f"footfalls of trials not in trials.csv, e.g. {orphans[0]}"
   assert not wrong, (f"{len(wrong)} trials' footfalls differ from footfall_count, e.g. "
                      f"{wrong[0]}: python -m protocols.pack study")

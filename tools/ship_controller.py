@@ -37,6 +37,8 @@ import os
 import shutil
 import sys
 
+import numpy as np
+
 from agents import checkpoint
 from agents import composition
 from agents import controller as controller_lib
@@ -230,8 +232,19 @@ def _ship_snapshots(run_dir, out_dir, samples, keep=SNAPSHOTS_KEPT):
   for count in counts:
     flat, metadata = checkpoint.load(os.path.join(source, f"{count}.npz"))
     actor = {k: v for k, v in flat.items() if k.startswith(("params/actor/", "normalizer/"))}
-    checkpoint.save(os.path.join(target, f"{count}.npz"), actor, metadata)
+    path = os.path.join(target, f"{count}.npz")
+    if not _holds(path, actor):  # a copy shipped before keeps its bytes (no churn)
+      checkpoint.save(path, actor, metadata)
   return counts
+
+
+def _holds(path, arrays):
+  """Whether the checkpoint at `path` exists with exactly these arrays."""
+  if not os.path.exists(path):
+    return False
+  existing, _ = checkpoint.load(path)
+  return existing.keys() == arrays.keys() and all(
+      np.array_equal(existing[k], arrays[k]) for k in arrays)
 
 
 def _remove_stale_evaluation(out_dir):

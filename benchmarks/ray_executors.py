@@ -17,7 +17,8 @@ does not, so an iteration takes
 
   python benchmarks/ray_executors.py [--task visual_single_slopes]
       [--blind controllers/framework_blind] [--iterations 3] [--rounds 2]
-      [--set num_envs=8 --set rollout_length=512] [--cores-per-node 16] [--compare-blind]
+      [--set num_envs=8 --set rollout_length=512] [--env 'difficulty=[0.0, 0.6]']
+      [--executors stepwise,local,ray] [--cores-per-node 16] [--compare-blind]
 """
 
 import argparse
@@ -40,7 +41,7 @@ def _run(executor, args, workdir, task=None):
   from agents import loggers, train, training
   blind = None if task else args.blind
   task = task or args.task
-  overrides = train.with_interface_of(blind, {}) if blind else {}
+  overrides = train.with_interface_of(blind, _task_overrides(args)) if blind else {}
   config = train.config_from_overrides(args.set)
   training.train(functools.partial(cassie_suite.load, task, **overrides), task,
                  config, workdir, args.iterations * config.samples_per_iteration,
@@ -57,6 +58,12 @@ def _run(executor, args, workdir, task=None):
           'samples_per_iteration': per_iteration}
 
 
+def _task_overrides(args):
+  # pylint: disable=import-outside-toplevel
+  from agents import train
+  return train.task_overrides_from(args.env)
+
+
 def _run_stepwise(args):
   """The same, collected the way the local executor did before rollout
   workers: environments in worker processes, the policy in the learner's
@@ -66,7 +73,7 @@ def _run_stepwise(args):
   import cassie_suite
   from agents import composition, environment_loop, mirror, observations, train, vector_env
   from agents.ppo import agent as agent_lib
-  overrides = train.with_interface_of(args.blind, {})
+  overrides = train.with_interface_of(args.blind, _task_overrides(args))
   config = train.config_from_overrides(args.set)
   factory = functools.partial(cassie_suite.load, args.task, **overrides)
   probe = factory(seed=0)
@@ -108,7 +115,12 @@ def main():
   parser.add_argument('--rounds', type=int, default=2)
   parser.add_argument('--workers', type=int, default=None)
   parser.add_argument('--cores-per-node', type=int, default=16)
-  parser.add_argument('--set', action='append', default=[])
+  parser.add_argument('--set', action='append', default=[],
+                      help='a PPO config field of the visual run (agents.train --set)')
+  parser.add_argument('--env', action='append', default=[],
+                      help="a task option of the visual run (agents.train --env)")
+  parser.add_argument('--executors', default='stepwise,local,ray',
+                      help='which of stepwise, local, ray to run (comma-separated)')
   parser.add_argument('--compare-blind', action='store_true',
                       help='also train the blind task (local executor): visual / blind '
                            'samples/s, the throughput target of issue 20')
@@ -117,7 +129,14 @@ def main():
     parser.error('--iterations must be at least 2 (the first one compiles)')
   os.chdir(_ROOT)
   os.environ.setdefault('MUJOCO_GL', 'disable')
-  results = {'stepwise': [], 'local': [], 'ray': []}
+  executors = args.executors.split(',')
+  unknown = set(executors) - {'stepwise', 'local', 'ray'}
+  if unknown or not executors:
+    parser.error(f'--executors: unknown {", ".join(sorted(unknown))}; '
+                 'choose from stepwise, local, ray')
+  if args.compare_blind and 'local' not in executors:
+    parser.error('--compare-blind compares against the local executor: include local')
+  results = {executor: [] for executor in executors}
   if args.compare_blind:
     results['blind'] = []  # the blind task from scratch, local executor
   with tempfile.TemporaryDirectory() as scratch:
@@ -134,18 +153,22 @@ def main():
         print(f'round {round_index} {executor:>5}: '
               f'{results[executor][-1]["samples_per_second"]:7.1f} samples/s', flush=True)
   mean = {k: {f: sum(r[f] for r in v) / len(v) for f in v[0]} for k, v in results.items()}
-  ratio = mean['ray']['samples_per_second'] / mean['local']['samples_per_second']
   cores = args.workers or len(os.sched_getaffinity(0))
   print(f'\nload average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores')
   for executor, m in mean.items():
     print(f'{executor:>5}: {m["samples_per_second"]:7.1f} samples/s, '
           f'{m["iteration_seconds"]:5.1f} s per iteration of {m["samples_per_iteration"]}, '
           f'learner {m["learner_seconds"]:4.1f} s')
-  print(f'ray / local: {ratio:.3f}; local / stepwise: '
-        f'{mean["local"]["samples_per_second"] / mean["stepwise"]["samples_per_second"]:.3f}')
+  rate = {k: m['samples_per_second'] for k, m in mean.items()}
+  if 'ray' in rate and 'local' in rate:
+    print(f'ray / local: {rate["ray"] / rate["local"]:.3f}')
+  if 'local' in rate and 'stepwise' in rate:
+    print(f'local / stepwise: {rate["local"] / rate["stepwise"]:.3f}')
   if 'blind' in mean:
     print(f'visual (local) / blind (local): '
           f'{mean["local"]["samples_per_second"] / mean["blind"]["samples_per_second"]:.3f}')
+  if 'ray' not in mean:
+    return
   # Per-core collection on Ray: the iteration less its learner, over the cores.
   ray_mean = mean['ray']
   collection = ray_mean['iteration_seconds'] - ray_mean['learner_seconds']

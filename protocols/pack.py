@@ -19,6 +19,7 @@ import io
 import os
 import sys
 
+from protocols import retire
 from protocols import tables
 
 PARTS = tables.PACKED_FOOTFALLS
@@ -27,7 +28,7 @@ SUFFIX = ".csv.gz"
 
 def part_name(controller):
   """The file name of a controller's part (its name, made safe for a path)."""
-  return controller.replace(":", "_").replace("/", "_") + SUFFIX
+  return retire.safe_name(controller) + SUFFIX
 
 
 def _lines(rows):

@@ -29,8 +29,13 @@ RETIRED = "retired"
 FOOTFALL_KEY = tables.KEY_COLUMNS + ("footfall_index",)
 
 
+def safe_name(name):
+  """A controller's name as one path component."""
+  return name.replace(":", "_").replace("/", "_")
+
+
 def archive_directory(out, name, sha256):
-  return os.path.join(out, RETIRED, f"{name.replace(':', '_').replace('/', '_')}-{sha256[:12]}")
+  return os.path.join(out, RETIRED, f"{safe_name(name)}-{sha256[:12]}")
 
 
 def _read(path, opener=open):

@@ -6,6 +6,8 @@ first use.
 """
 
 
+import importlib
+
 # The checkpoint a run directory holds (written by `agents.training`).
 CHECKPOINT_NAME = 'checkpoint.npz'
 
@@ -31,4 +33,22 @@ def load_controller(path, deterministic=True, blind=None):
   return composition.build(path, deterministic=deterministic, blind=blind)
 
 
-__all__ = ['CHECKPOINT_NAME', 'load_controller']
+def import_entry(entry, what='an entry point'):
+  """The object a `package.module:name` string names: the one importer of
+  the project's plug-ins (outside controllers, scene backends). Light, so
+  worker processes can use it without JAX.
+
+  Raises:
+    ValueError: naming `what` when the string is malformed or the import
+      or the attribute fails.
+  """
+  module_name, sep, attribute = str(entry).partition(':')
+  if not sep or not module_name or not attribute:
+    raise ValueError(f'{what} is named package.module:name, got {entry!r}')
+  try:
+    return getattr(importlib.import_module(module_name), attribute)
+  except (ImportError, AttributeError) as error:
+    raise ValueError(f'{what} {entry!r}: {error}') from error
+
+
+__all__ = ['CHECKPOINT_NAME', 'import_entry', 'load_controller']

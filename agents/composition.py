@@ -33,10 +33,11 @@ network, or a residual on the base its metadata records), and
 A controller's checksum (`checksum`) covers controller.json and the files
 its composition names, not the rest of the directory (an evaluation report
 beside them can be rewritten without changing what the controller is).
+Base directories must not lead back to a directory that names them (a base
+of "." or two residuals on each other): such a cycle is refused by name.
 """
 
 import hashlib
-import importlib
 import json
 import os
 from typing import Optional
@@ -128,6 +129,38 @@ def iter_nodes(node):
     yield from iter_nodes(node['base'])
 
 
+def _enter(directory: str, chain: tuple) -> tuple:
+  """`chain` (the directories whose bases led here, real paths) and `directory`.
+
+  Raises:
+    CheckpointError: if `directory` is in `chain` already: the bases form a
+      cycle, which would otherwise recurse until Python or the path gives up.
+  """
+  here = os.path.realpath(directory)
+  if here in chain:
+    loop = ' -> '.join(chain[chain.index(here):] + (here,))
+    raise checkpoint.CheckpointError(
+        f'{spec_path(chain[-1])}: its base controllers form a cycle: {loop}; a '
+        'residual\'s base must be another controller, not one that leads back to it')
+  return chain + (here,)
+
+
+def _base_directories(directory: str, spec: dict) -> list:
+  """The controller directories `spec` (read from `directory`) names as bases."""
+  return [os.path.join(directory, node['base']['controller'])
+          for node in iter_nodes(spec['root'])
+          if node['kind'] == 'residual' and 'controller' in node['base']]
+
+
+def check_bases(directory: str, _chain: tuple = ()) -> None:
+  """Raises CheckpointError if the base controllers reachable from
+  `directory` form a cycle (see `_enter`); reads controller.json files only."""
+  chain = _enter(directory, _chain)
+  for base in _base_directories(directory, read_spec(directory)):
+    if os.path.isfile(spec_path(base)):
+      check_bases(base, chain)
+
+
 def write_spec(directory: str, spec: dict) -> dict:
   """Writes controller.json atomically, recording every named file's sha256
   (and a base directory's checksum); returns what was written."""
@@ -137,7 +170,9 @@ def write_spec(directory: str, spec: dict) -> dict:
     if node['kind'] in _FILE_KINDS:
       node['sha256'] = checkpoint.file_sha256(os.path.join(directory, node['file']))
     if node['kind'] == 'residual' and 'controller' in node['base']:
-      node['base']['sha256'] = checksum(os.path.join(directory, node['base']['controller']))
+      # Started from `directory`: a base that leads back to it is a cycle.
+      node['base']['sha256'] = checksum(os.path.join(directory, node['base']['controller']),
+                                        _chain=(os.path.realpath(directory),))
   path = spec_path(directory)
   with open(path + '.tmp', 'w') as f:
     json.dump(spec, f, indent=1)
@@ -146,9 +181,14 @@ def write_spec(directory: str, spec: dict) -> dict:
   return spec
 
 
-def files_of(directory: str) -> dict:
+def files_of(directory: str, _chain: tuple = ()) -> dict:
   """{path relative to `directory`: sha256} of controller.json and every file
-  its composition names (a base directory's files included)."""
+  its composition names (a base directory's files included).
+
+  Raises:
+    CheckpointError: for an unreadable spec or file, or bases in a cycle.
+  """
+  chain = _enter(directory, _chain)
   spec = read_spec(directory)
   files = {SPEC_NAME: checkpoint.file_sha256(spec_path(directory))}
   for node in iter_nodes(spec['root']):
@@ -156,16 +196,17 @@ def files_of(directory: str) -> dict:
       files[node['file']] = checkpoint.file_sha256(os.path.join(directory, node['file']))
     if node['kind'] == 'residual' and 'controller' in node['base']:
       base = node['base']['controller']
-      for name, digest in files_of(os.path.join(directory, base)).items():
+      for name, digest in files_of(os.path.join(directory, base), chain).items():
         files[os.path.normpath(os.path.join(base, name))] = digest
   return files
 
 
-def checksum(path: str) -> str:
+def checksum(path: str, _chain: tuple = ()) -> str:
   """What a controller is, as one sha256: of a file, its bytes; of a
   controller directory, its `files_of`; of a run directory, its checkpoint."""
   if os.path.isdir(path) and os.path.isfile(spec_path(path)):
-    lines = ''.join(f'{name} {digest}\n' for name, digest in sorted(files_of(path).items()))
+    files = files_of(path, _chain)
+    lines = ''.join(f'{name} {digest}\n' for name, digest in sorted(files.items()))
     return hashlib.sha256(lines.encode()).hexdigest()
   return checkpoint.file_sha256(controller_lib.resolve_checkpoint_path(path))
 
@@ -210,13 +251,7 @@ def imported_policy(directory: str, node: dict) -> controller_lib.Policy:
 
 
 def _python_controller(entry: str, args: Optional[dict] = None):
-  module_name, sep, attribute = entry.partition(':')
-  if not sep or not module_name or not attribute:
-    raise ValueError(f'an outside controller is named package.module:factory, got {entry!r}')
-  try:
-    factory = getattr(importlib.import_module(module_name), attribute)
-  except (ImportError, AttributeError) as error:
-    raise ValueError(f'outside controller {entry!r}: {error}') from error
+  factory = agents.import_entry(entry, 'an outside controller')
   controller = factory(**(args or {}))
   for method in ('reset', 'act'):
     if not callable(getattr(controller, method, None)):
@@ -295,6 +330,7 @@ def build(path: str, deterministic: bool = True, seed: int = 0,
   if path.startswith(PYTHON_PREFIX):
     return _python_controller(path[len(PYTHON_PREFIX):])
   if os.path.isdir(path) and os.path.isfile(spec_path(path)):
+    check_bases(path)  # before any part is read: a cycle would recurse for ever
     spec = read_spec(path)
     return _build_node(spec['root'], path, deterministic, seed)
   checkpoint_path = controller_lib.resolve_checkpoint_path(path)

@@ -8,7 +8,7 @@ function with T = 1, so training and acting cannot drift apart.
 Actor and critic are separate transforms with separate parameters (as in the
 public framework). The actor of a residual controller is an ordinary actor
 whose output is added to a frozen controller's (`agents.residual`); only its
-last layer starts differently, at zero.
+last layer starts differently, near zero (`residual_init_std`).
 """
 
 import dataclasses
@@ -133,19 +133,35 @@ def _actor_fn(inputs, first, state, *, action_size, config, residual):
   features, state = unroll(config.core, config.hidden_sizes, inputs, first,
                            state)
   # A small last layer starts the policy near zero offsets, i.e. near the
-  # walker's standing PD targets, instead of at large random targets; a
-  # residual's starts at zero, so the composition starts as its base.
-  w_init = (jnp.zeros if residual
-            else hk.initializers.VarianceScaling(0.01))
+  # walker's standing PD targets, instead of at large random targets. A
+  # residual's is smaller still, so the composition starts near its base,
+  # but not exactly zero: with a zero head the LSTM layers below it get
+  # exactly zero gradient and learn only once a random-walking head moves.
+  if residual:
+    w_init = (jnp.zeros if config.residual_init_std == 0 else
+              hk.initializers.TruncatedNormal(config.residual_init_std))
+  else:
+    w_init = hk.initializers.VarianceScaling(0.01)
   mean = hk.Linear(action_size, w_init=w_init, name='mean')(features)
+  initial_log_std = initial_log_stds(config, action_size)
   if config.learn_std:
     log_std = hk.get_parameter(
-        'log_std', (action_size,), init=hk.initializers.Constant(
-            float(np.log(config.init_std))))
+        'log_std', (action_size,),
+        init=lambda shape, dtype: jnp.asarray(initial_log_std, dtype))
     log_std = jnp.clip(log_std, config.min_log_std, config.max_log_std)
   else:
-    log_std = jnp.full((action_size,), np.log(config.init_std), jnp.float32)
+    log_std = jnp.asarray(initial_log_std, jnp.float32)
   return mean, jnp.broadcast_to(log_std, mean.shape), state
+
+
+def initial_log_stds(config: config_lib.PPOConfig, action_size: int) -> np.ndarray:
+  """log(init_std x std_scales) per action dimension (all 1 if none given)."""
+  scales = np.ones(action_size) if not config.std_scales else np.asarray(
+      config.std_scales, float)
+  if scales.shape != (action_size,):
+    raise ValueError(f'std_scales has {scales.size} entries for {action_size} '
+                     'action dimensions')
+  return np.log(config.init_std * scales).astype(np.float32)
 
 
 def _critic_fn(inputs, first, state, *, config):
@@ -194,8 +210,8 @@ def make_networks(observation_size: int, action_size: int,
     action_size: length of the action.
     config: the layer sizes and the Gaussian's settings.
     residual: the actor's output is added to a frozen controller's; its last
-      layer is then initialised to zero (only `init` differs, so a
-      checkpoint loads the same either way).
+      layer's weights are then drawn with std `config.residual_init_std`
+      (only `init` differs, so a checkpoint loads the same either way).
   """
   actor = hk.without_apply_rng(hk.transform(
       lambda o, f, s: _actor_fn(o, f, s, action_size=action_size,

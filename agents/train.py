@@ -3,8 +3,8 @@
   python -m agents.train --task blind --samples 2e6 --workdir runs/blind \
       [--resume] [--seed 0] [--num-workers N] [--set field=value ...]
       [--executor local|ray [--address auto|HOST:PORT]]
-  python -m agents.train --task visual_combined --blind controllers/blind \
-      --samples 2e6 --workdir runs/combined
+  python -m agents.train --task visual_combined --samples 2e6 --workdir runs/combined \
+      [--blind CONTROLLER|none]
 
 The work directory receives metrics.csv (one row per iteration),
 learning_curve.png beside it, episodes.jsonl (per iteration: how episodes
@@ -13,8 +13,11 @@ minutes and at the end) and eval.json (a short deterministic evaluation at
 the end). `--resume`
 continues from checkpoint.npz with the task options it recorded (an --env
 given must repeat them); with the same seed the result is the same as an
-uninterrupted run. `--blind` trains a residual controller on a frozen
-blind controller (`agents.residual`); a resumed residual run finds its blind
+uninterrupted run. A visual task trains a residual controller
+(`agents.residual`) on a frozen blind controller: by default the study's,
+the shipped controllers/framework_blind (`--blind` names another, `--blind
+none` trains a visual policy from scratch); a stage started with --init-from
+sits on its source's base. A resumed residual run finds its blind
 controller where the checkpoint recorded it unless --blind says otherwise.
 `--command-offset LIMIT [--command-offset-gain G]` gives the residual one
 more output, an offset of up to LIMIT m/s (G m/s per unit near 0) to the
@@ -42,6 +45,17 @@ import typing
 
 import agents
 from agents.ppo import config as config_lib
+
+# The study's visual controllers are residuals on this shipped blind
+# controller: a visual task's default base.
+STUDY_BASE = 'framework_blind'
+# --blind none: no base (a visual policy from scratch).
+NO_BASE = 'none'
+# Where the shipped controllers are: as protocols.controllers.shipped_dir
+# (the same variable; agents does not import protocols).
+CONTROLLERS_VARIABLE = 'CASSIE_SUITE_CONTROLLERS'
+_CHECKOUT_CONTROLLERS = os.path.join(
+    os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'controllers')
 
 # ---------------------------------------------------------------------------
 # Command line.
@@ -93,7 +107,8 @@ def _convert(field: dataclasses.Field, text: str):
       return False
     raise ValueError(f'expected true or false, got {text!r}')
   if typing.get_origin(kind) is tuple:
-    return tuple(int(v) for v in text.split(',') if v)
+    item = typing.get_args(kind)[0]
+    return tuple(item(v) for v in text.split(',') if v)
   return kind(text)
 
 
@@ -119,7 +134,11 @@ def config_from_overrides(overrides, base=None) -> config_lib.PPOConfig:
 
 
 def task_overrides_from(items) -> dict:
-  """{'key': value} from `key=value` strings; values read as JSON if they parse."""
+  """{'key': value} from `key=value` strings; values read as JSON if they parse.
+
+  A value that opens as a JSON object, array or string must parse: a typo
+  in it is reported as such, not passed on as a string.
+  """
   overrides = {}
   for item in items:
     key, sep, text = item.partition('=')
@@ -127,7 +146,10 @@ def task_overrides_from(items) -> dict:
       raise ValueError(f'--env expects key=value, got {item!r}')
     try:
       value = json.loads(text)
-    except json.JSONDecodeError:
+    except json.JSONDecodeError as error:
+      if text.lstrip().startswith(('{', '[', '"')):
+        raise ValueError(f'--env {key}: the value did not parse as JSON ({error}): '
+                         f'{text!r}') from None
       value = text
     overrides[key] = tuple(value) if isinstance(value, list) else value
   return overrides
@@ -170,12 +192,19 @@ def make_parser() -> argparse.ArgumentParser:
                       help='override of the task, passed to cassie_suite.load '
                            '(repeatable; the value is read as JSON, else a '
                            'string), e.g. --env min_reward=0.4')
-  parser.add_argument('--blind', default=None, metavar='CHECKPOINT',
+  parser.add_argument('--blind', default=None, metavar='CONTROLLER',
                       help='train a residual controller on this frozen blind '
-                           'controller (checkpoint file or run directory)')
+                           'controller (controller directory, run directory or '
+                           'checkpoint file). Default for visual tasks: the '
+                           'study\'s base, the shipped controllers/'
+                           f'{STUDY_BASE} (${CONTROLLERS_VARIABLE}/{STUDY_BASE} if '
+                           'set); with --init-from, the source\'s base; on '
+                           '--resume, the run\'s own. \'none\': no base, a '
+                           'visual policy from scratch')
   parser.add_argument('--command-offset', type=_positive_float, default=None,
                       metavar='LIMIT',
-                      help='with --blind: the residual also offsets the blind '
+                      help='with a base (--blind, or a visual task\'s default): the '
+                           'residual also offsets the blind '
                            'controller\'s forward-speed command, by up to LIMIT '
                            'm/s (not the study\'s action space)')
   parser.add_argument('--command-offset-gain', type=_positive_float, default=1.0,
@@ -202,6 +231,45 @@ def make_parser() -> argparse.ArgumentParser:
   parser.add_argument('--no-progress', action='store_true',
                       help='no progress bar')
   return parser
+
+
+def study_base() -> str:
+  """Where the study's base is: the shipped controllers' framework_blind,
+  relative to the current directory where it can be (checkpoints record the
+  path as given)."""
+  path = os.path.join(os.environ.get(CONTROLLERS_VARIABLE) or _CHECKOUT_CONTROLLERS,
+                      STUDY_BASE)
+  try:
+    return os.path.relpath(path)
+  except ValueError:  # another drive
+    return os.path.abspath(path)
+
+
+def default_base(task: str, source: typing.Optional[dict] = None,
+                 source_path: typing.Optional[str] = None) -> typing.Optional[str]:
+  """The base a new run sits on when --blind is not given.
+
+  The blind task has none; a stage started from `source` (an --init-from
+  checkpoint's metadata) sits on its source's base, or on none; any other
+  visual run on the study's (`study_base`).
+
+  Raises:
+    CheckpointError: the source's base is missing or changed.
+    FileNotFoundError: the study's base is not there.
+  """
+  from agents import composition  # pylint: disable=g-import-not-at-top
+  if task == 'blind':
+    return None
+  if source is not None:
+    return composition.recorded_base(source, source_path) if 'blind' in source else None
+  base = study_base()
+  if not composition.exists(base):
+    raise FileNotFoundError(
+        f'a visual task trains a residual on the study\'s base, {STUDY_BASE}, '
+        f'which is not at {base}: point ${CONTROLLERS_VARIABLE} at a copy of the '
+        f'repository\'s controllers/, name a base with --blind, or train a visual '
+        f'policy from scratch with --blind {NO_BASE}')
+  return base
 
 
 def with_interface_of(blind: str, overrides: dict) -> dict:
@@ -239,7 +307,9 @@ def main(argv=None) -> int:
                  f'{", ".join(cassie_suite.ALL_TASKS)}')
   checkpoint_path = os.path.join(args.workdir, agents.CHECKPOINT_NAME)
   seed = args.seed
-  blind = args.blind
+  no_base = args.blind is not None and args.blind.lower() == NO_BASE
+  blind = None if no_base else args.blind
+  source = source_path = None  # an --init-from checkpoint's metadata, path
   from agents import residual
   command_offset = (residual.CommandOffset(limit=args.command_offset,
                                            gain=args.command_offset_gain)
@@ -281,6 +351,9 @@ def main(argv=None) -> int:
       if seed is None:
         seed = int(metadata['seed'])
       if 'blind' in metadata:
+        if no_base:
+          parser.error(f'--blind {NO_BASE}: {checkpoint_path} is a residual; a '
+                       'resumed run keeps its base')
         blind = composition.recorded_base(metadata, checkpoint_path, blind)
       if args.command_offset is not None or args.command_offset_gain != 1.0:
         parser.error('--command-offset cannot change a run being resumed; '
@@ -289,14 +362,23 @@ def main(argv=None) -> int:
     elif args.init_from:
       # A stage continues its source's settings; --set says what changes.
       from agents import controller as controller_lib
-      source = checkpoint.read_metadata(
-          controller_lib.resolve_checkpoint_path(args.init_from))
+      source_path = controller_lib.resolve_checkpoint_path(args.init_from)
+      source = checkpoint.read_metadata(source_path)
       config = config_from_overrides(
           args.set, base=config_lib.PPOConfig.from_dict(source['config']))
     else:
       config = config_from_overrides(args.set)
+    if args.blind is None and not args.resume:
+      blind = default_base(args.task, source, source_path)
+      if blind is not None:
+        whose = 'its source\'s' if source else 'the study\'s'
+        print(f'{args.task}: a residual on {blind}, {whose} base (--blind {NO_BASE}: '
+              'a visual policy from scratch)')
   except (ValueError, KeyError, checkpoint.CheckpointError) as error:
     parser.error(str(error))
+  except FileNotFoundError as error:
+    print(f'error: {error}', file=sys.stderr)
+    return 2
   if command_offset is not None and blind is None:
     parser.error('--command-offset goes with --blind: it is an output of a residual')
   if blind is not None:

@@ -7,6 +7,8 @@ same two numbers, so `resume=True` continues exactly where an uninterrupted
 run would be.
 """
 
+import csv
+import glob
 import json
 import math
 import os
@@ -48,20 +50,79 @@ METRIC_FIELDS = (
     'collection_steps_per_second', 'env_seconds', 'policy_seconds',
     'learner_seconds', 'policy_loss', 'value_loss', 'entropy', 'mirror_loss',
     'approx_kl', 'clip_fraction', 'explained_variance', 'updates_applied',
-    'early_stopped')
+    'early_stopped', 'minibatch_kl', 'grad_cosine', 'actor_grad_norm',
+    'critic_grad_norm', 'grad_clipped', 'learning_rate')
+
+
+def _load_for_resume(path: str, template: dict, config, expect: dict):
+  """The learner state of `path`, checked against this run's settings.
+
+  Its config is compared with the fields filled in, so that a config field
+  added after the run was written (at its default) does not block a resume;
+  a learner entry added since (the adaptive rate's scale) starts at its
+  fresh value.
+  """
+  flat, metadata = checkpoint.load(path, expect=expect)
+  recorded = config_lib.PPOConfig.from_dict(metadata.get('config') or {}).to_dict()
+  if json.loads(json.dumps(recorded)) != json.loads(json.dumps(config.to_dict())):
+    raise checkpoint.CheckpointError(
+        f'{path}: metadata \'config\' is {metadata.get("config")!r}, expected '
+        f'{config.to_dict()!r}')
+  template = {k: v for k, v in template.items()
+              if any(key == k or key.startswith(k + '/') for key in flat)}
+  return checkpoint.unflatten_like(template, flat, source=path), metadata
 
 
 def _truncate_metrics(path: str, iterations: int) -> None:
-  """Drops rows past the checkpoint, so a resumed run does not repeat rows."""
+  """Drops rows past the checkpoint, so a resumed run does not repeat rows.
+
+  The kept rows go to a temporary file that replaces the old one in one
+  step: a kill at any moment leaves the old rows or the new, never neither.
+  """
   if not os.path.exists(path):
     return
-  rows = [r for r in loggers.read_csv(path)
-          if int(r['iteration']) <= iterations]
-  os.remove(path)
-  writer = loggers.CSVLogger(path, METRIC_FIELDS)
-  for row in rows:
-    writer.write(row)
-  writer.close()
+  with open(path, newline='') as f:
+    reader = csv.DictReader(f)
+    # This version's columns (a run written before a column was added gets
+    # it, empty, as the logger appending next expects), then any others kept.
+    fields = list(METRIC_FIELDS) + [c for c in reader.fieldnames or () if c not in METRIC_FIELDS]
+    rows = [r for r in reader if _iteration(r.get('iteration')) <= iterations]
+  with open(path + '.tmp', 'w', newline='') as f:
+    writer = csv.DictWriter(f, fieldnames=fields)
+    writer.writeheader()
+    writer.writerows(rows)
+    f.flush()
+    os.fsync(f.fileno())
+  os.replace(path + '.tmp', path)
+
+
+def _iteration(text) -> float:
+  """A row's iteration; a row torn by a crash mid-write counts as past any checkpoint."""
+  try:
+    return int(text)
+  except (TypeError, ValueError):
+    return math.inf
+
+
+def _start_clean(workdir: str, metrics_path: str, episodes_path: str) -> None:
+  """Before a run that starts from iteration 0: rows of an earlier run that
+  died before its first checkpoint would be repeated by this one's, so they
+  go; so do temporary files of a checkpoint save that was killed."""
+  for path in (metrics_path, episodes_path):
+    if os.path.exists(path):
+      os.remove(path)
+  _remove_stale_temporaries(workdir)
+
+
+def _remove_stale_temporaries(workdir: str) -> None:
+  """Deletes what a killed checkpoint.save leaves (.NAME.XXXX.tmp beside the
+  checkpoint or a snapshot), and a killed row truncation's .tmp: nothing
+  else writes them, and one run holds a work directory at a time."""
+  patterns = ('.*.npz.*.tmp', os.path.join(SNAPSHOT_DIR, '.*.npz.*.tmp'),
+              METRICS_NAME + '.tmp', EPISODES_NAME + '.tmp')
+  for pattern in patterns:
+    for path in glob.glob(os.path.join(glob.escape(workdir), pattern)):
+      os.remove(path)
 
 
 def _truncate_episodes(path: str, iterations: int) -> None:
@@ -293,11 +354,10 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
       raise checkpoint.CheckpointError(
           f'{checkpoint_path}: trained with command offset {recorded_offset}, '
           f'resumed with {offset_record}')
-    state, metadata = checkpoint.load(
-        checkpoint_path, template=agent.learner.save(),
+    state, metadata = _load_for_resume(
+        checkpoint_path, agent.learner.save(), config,
         expect={'task': task, 'seed': seed,
                 'task_overrides': json.loads(json.dumps(task_overrides)),
-                'config': json.loads(json.dumps(config.to_dict())),
                 'observation_size': observation_size,
                 'action_size': action_size})
     recorded = (metadata.get('blind') or {}).get('sha256')
@@ -309,9 +369,13 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
     agent.learner.restore(state)
     stage = metadata.get('init_from')
     elapsed_before = float(metadata.get('elapsed_seconds', 0.0))
+    _remove_stale_temporaries(workdir)
     _truncate_metrics(metrics_path, agent.learner.iteration)
     _truncate_episodes(episodes_path, agent.learner.iteration)
     log(f'resumed {checkpoint_path} at iteration {agent.learner.iteration}')
+  else:
+    # No checkpoint (checked above): any rows here are a crashed run's.
+    _start_clean(workdir, metrics_path, episodes_path)
   agent.actor.update()
 
   per_iteration = config.samples_per_iteration

@@ -5,6 +5,13 @@ terrain changes would cost more than a short episode. So a regimen keeps one
 compiled walking environment per terrain (built on first use) and each
 reset draws the terrain by the regimen's frequencies; the terrain's own
 difficulty and layout are then drawn by that environment, in place.
+
+Wrappers see the current terrain's composer environment as `env` (the name
+dm_env wrappers give what they wrap), with its `physics` and
+`control_timestep()`: Gymnasium's `shimmy.DmControlCompatibilityV0` finds
+the environment's type through it. Its seeded `reset(seed=N)` replaces
+`_random_state` (composer's name for an environment's RandomState), which
+here reseeds the whole regimen (`reseed`), so seeded resets replay.
 """
 import dm_env
 import numpy as np
@@ -26,18 +33,29 @@ class RegimenEnvironment(dm_env.Environment):
     """
     seq = np.random.SeedSequence(seed)
     draw_seed, *terrain_seeds = seq.spawn(1 + len(self._regimen.terrains))
-    self._random_state = np.random.RandomState(draw_seed.generate_state(1)[0])
+    self._draws = np.random.RandomState(draw_seed.generate_state(1)[0])
     self._seeds = {t: int(s.generate_state(1)[0])
                    for t, s in zip(self._regimen.terrains, terrain_seeds)}
     for terrain, env in self._envs.items():
       env.random_state.seed(self._seeds[terrain])
-    self._current = self._env(self._regimen.terrains[0])
+    self._current = self._terrain_env(self._regimen.terrains[0])
     self._reset_next_step = True
 
-  def _env(self, terrain):
+  def _terrain_env(self, terrain):
     if terrain not in self._envs:
       self._envs[terrain] = self._make(terrain, self._seeds[terrain])
     return self._envs[terrain]
+
+  @property
+  def _random_state(self):
+    """The RandomState that draws each episode's terrain."""
+    return self._draws
+
+  @_random_state.setter
+  def _random_state(self, random_state):
+    # A wrapper that seeds a composer environment by giving it a new
+    # RandomState (shimmy's reset(seed=N)): reseed the regimen from it.
+    self.reseed(int(random_state.randint(2**31)))
 
   @property
   def regimen(self):
@@ -49,6 +67,11 @@ class RegimenEnvironment(dm_env.Environment):
     return self._current
 
   @property
+  def env(self):
+    """The environment a wrapper sees under this one: `current`."""
+    return self._current
+
+  @property
   def task(self):
     return self._current.task
 
@@ -56,9 +79,12 @@ class RegimenEnvironment(dm_env.Environment):
   def physics(self):
     return self._current.physics
 
+  def control_timestep(self):
+    return self._current.control_timestep()
+
   def reset(self):
-    i = self._random_state.choice(len(self._regimen.terrains), p=self._regimen.probabilities())
-    self._current = self._env(self._regimen.terrains[i])
+    i = self._draws.choice(len(self._regimen.terrains), p=self._regimen.probabilities())
+    self._current = self._terrain_env(self._regimen.terrains[i])
     self._reset_next_step = False
     return self._current.reset()
 

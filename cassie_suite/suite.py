@@ -14,9 +14,7 @@ from cassie_suite import arenas
 from cassie_suite import environment
 from cassie_suite import regimen_environment
 from cassie_suite import regimens
-from cassie_suite.tasks import assistance as assistance_lib
-from cassie_suite.tasks import commands
-from cassie_suite.tasks import rewards
+from cassie_suite.tasks import options as options_lib
 from cassie_suite.tasks import walking
 from cassie_suite.walkers import cassie
 
@@ -38,6 +36,8 @@ APPARATUS_EPISODE_SECONDS = 10.0
 
 
 def _check_overrides(name, overrides):
+  """Checks what `WalkingOptions` does not see: the task's name, the seed,
+  the terrain and the time limit in seconds."""
   if name not in ALL_TASKS:
     raise ValueError(f"unknown task {name!r}; allowed: {list(ALL_TASKS)}")
   unknown = sorted(set(overrides) - set(_OVERRIDES))
@@ -54,34 +54,22 @@ def _check_overrides(name, overrides):
     raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
   if "terrain" in overrides:
     arenas.arena_class(overrides["terrain"])
-  if overrides.get("start") is not None and not callable(overrides["start"]):
-    raise ValueError("start must be a callable(random_state, arena) -> (x, y, yaw)")
-  if "command_ranges" in overrides:
-    commands.CommandRanges.from_dict(overrides["command_ranges"])
-  if "assistance" in overrides:
-    assistance_lib.Assistance.from_spec(overrides["assistance"])
-  walking.check_max_swing_force(overrides.get("max_swing_force"))
-  rewards.Deadbands.from_dict(overrides.get("deadbands"))
-  rewards.with_kernels(overrides.get("reward_kernels"))
-  walking.check_velocity_window(overrides.get("velocity_window"))
-  walking.check_stand_gait(overrides.get("stand_gait", False))
-  walking.check_observe_velocity(overrides.get("observe_velocity", False))
-  walking.check_approach(overrides.get("approach"))
-  min_reward = overrides.get("min_reward")
-  if min_reward is not None and not (isinstance(min_reward, (int, float)) and 0 <= min_reward < 1):
-    raise ValueError(f"min_reward must be a number in [0, 1) or None, got {min_reward!r}")
 
 
-def _walking_env(terrain, seed, command=None, time_limit=None, difficulty=0.0, visual=False,
-                 command_ranges=None, **task_options):
+def _options(terrain, command=None, time_limit=None, difficulty=0.0, visual=False,
+             command_ranges=None, **task_options):
+  """The task's `WalkingOptions` (which validates every one of them)."""
   if time_limit is None:
     time_limit = (APPARATUS_EPISODE_SECONDS if terrain in arenas.APPARATUS
                   else walking.TRAINING_EPISODE_STEPS * walking.CONTROL_TIMESTEP)
-  task = walking.Walking(
-      walker=cassie.Cassie(), arena=arenas.make(terrain), command=command,
-      time_limit_steps=int(round(time_limit / walking.CONTROL_TIMESTEP)),
+  return options_lib.WalkingOptions(
+      command=command, time_limit_steps=int(round(time_limit / walking.CONTROL_TIMESTEP)),
       difficulty=difficulty, visual_actions=visual, height_map=visual,
-      command_ranges=commands.CommandRanges.from_dict(command_ranges or {}), **task_options)
+      command_ranges=command_ranges or {}, **task_options)
+
+
+def _walking_env(terrain, seed, options):
+  task = walking.Walking(walker=cassie.Cassie(), arena=arenas.make(terrain), options=options)
   return environment.Environment(task, random_state=seed)
 
 
@@ -126,15 +114,18 @@ def load(name, **overrides):
     terrain = overrides.get("terrain", "flat")
     if visual and kwargs["command"] is None:
       kwargs["command"] = regimens.REGIMENS[regimens.VISUAL_TASKS[name]].command_for(terrain)
-    return _walking_env(terrain, seed, difficulty=overrides.get("difficulty", default_difficulty),
-                        **kwargs)
+    options = _options(terrain, difficulty=overrides.get("difficulty", default_difficulty),
+                       **kwargs)
+    return _walking_env(terrain, seed, options)
   regimen = regimens.REGIMENS[regimens.VISUAL_TASKS[name]]
   if isinstance(seed, np.random.RandomState):
     seed = int(seed.randint(2**31))
   difficulty = overrides.get("difficulty", regimens.DIFFICULTY_RANGE)
+  # Every option checked now, not at the first episode of each terrain.
+  checked = {terrain: _options(terrain, **dict(kwargs, difficulty=difficulty, command=(
+      kwargs["command"] if kwargs["command"] is not None else regimen.command_for(terrain))))
+             for terrain in regimen.terrains}
 
   def make(terrain, terrain_seed):
-    command = kwargs["command"] if kwargs["command"] is not None else regimen.command_for(terrain)
-    return _walking_env(terrain, terrain_seed, **dict(kwargs, command=command,
-                                                      difficulty=difficulty))
+    return _walking_env(terrain, terrain_seed, checked[terrain])
   return regimen_environment.RegimenEnvironment(regimen, make, seed=seed)

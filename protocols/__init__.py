@@ -10,6 +10,7 @@ Modules, in the order data flows through them:
   tables      the tidy CSV files (columns, crash-safe appends, reading).
   run         `python -m protocols.run`: parallel, resumable trials.
   figure      `python -m protocols.figure`: the study's 4 x 4 figure.
+  styles      each controller's colour, line style and marker, for every figure.
   controllers naming, checksumming and loading the controllers under test.
   manifest    manifest.json: definitions, versions, checksums, runs.
   retire      `python -m protocols.retire`: a reshipped controller's old rows set aside.
@@ -17,8 +18,11 @@ Modules, in the order data flows through them:
   fake_world  a physics-free stand-in scene, for tests and dry runs.
 Beyond the study:
   staircase   the infant labs' up-down staircase (`run --procedure staircase`).
+  quest       QUEST+ by the questplus package (`run --procedure quest`).
   psychometric  affordance functions: threshold, slope, lapse, bootstrap.
   analyze     `python -m protocols.analyze`: thresholds.csv and its plot.
+  adjustment  `python -m protocols.adjustment`: how much each controller slows and
+              shortens its step before the band its base fails (adjustment.csv).
   trajectory  `python -m protocols.trajectory`: staircase thresholds over training snapshots.
   replay      `python -m protocols.replay`: a recorded trial again, checked, filmed.
   film        the side camera, video and filmstrip of a replay.

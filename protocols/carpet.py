@@ -38,7 +38,10 @@ import numpy as np  # pylint: disable=wrong-import-position
 from protocols import procedures  # pylint: disable=wrong-import-position
 
 FEET_COLOURS = {"left": "#1f77b4", "right": "#d62728"}
-NEAR_COLOUR, FAR_COLOUR, WALKWAY_COLOUR = "#b22222", "#1f3fbf", "0.35"
+# The apparatus's lines in colours of their own, each with its line style: a
+# red near edge and a blue far edge read as the right and left feet's.
+NEAR_COLOUR, FAR_COLOUR, WALKWAY_COLOUR = "k", "#2ca02c", "0.45"
+NEAR_STYLE, FAR_STYLE, WALKWAY_STYLE = "-", "-.", "--"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,15 +156,16 @@ def draw(path, points, shape, title="", one_trial=False):
   (x from the near edge along the bottom, y up)."""
   figure, ax = plt.subplots(figsize=(7.5, 4.0))
   near = shape.near_edge_x
-  ax.axvline(0.0, color=NEAR_COLOUR, lw=1.5, label="near edge")
+  ax.axvline(0.0, color=NEAR_COLOUR, ls=NEAR_STYLE, lw=1.5, label="near edge")
   if shape.far_edge_x is not None and shape.far_edge_x > near:
-    ax.axvline(shape.far_edge_x - near, color=FAR_COLOUR, lw=1.5, label="far edge")
+    ax.axvline(shape.far_edge_x - near, color=FAR_COLOUR, ls=FAR_STYLE, lw=1.5,
+               label="far edge")
     if shape.kind == "gap":
       ax.axvspan(0.0, shape.far_edge_x - near, color="0.85", zorder=0)
   if shape.walkway_y is not None:
     # The walkway starts at the near edge; where it ends is not in the tables.
     end = max([0.5] + [p.x - near + 0.3 for p in points])
-    ax.hlines(shape.walkway_y, 0.0, end, color=WALKWAY_COLOUR, lw=1.0, ls="--",
+    ax.hlines(shape.walkway_y, 0.0, end, color=WALKWAY_COLOUR, lw=1.0, ls=WALKWAY_STYLE,
               label="walkway edges")
   for foot, colour in FEET_COLOURS.items():
     mine = [p for p in points if p.foot == foot]

@@ -4,15 +4,19 @@ A controller is named by a directory (a shipped or trained one, loaded with
 agents.load_controller; its name is the directory's name), by
 'python:package.module:factory' (an outside controller: factory() returns
 an object with reset() and act(timestep); its name is the factory's), by
-'scripted:NAME' (a controller written here, for tests and dry runs), or by
+'scripted:NAME' (a controller written here, for tests and dry runs:
+scripted:zero holds the standing PD targets and sags; scripted:stand stands
+still with the shipped standing network, a refusal's fixture), or by
 a checkpoint file 'PATH.npz' (a training snapshot: its name is its
 controller's name, '@', and the file's stem, e.g. DIR/snapshots/262144.npz
 is 'DIR@262144'; the controller is the directory above snapshots/, else the
 file's own directory).
-With none given, a run tests every controller directory in the shipped
-controllers: $CASSIE_SUITE_CONTROLLERS if set, else the checkout's
-controllers/ (an installed, non-editable package has no checkout: set the
-variable to a copy of the repository's controllers/).
+The shipped controllers are $CASSIE_SUITE_CONTROLLERS if set, else the
+checkout's controllers/ (an installed, non-editable package has no
+checkout: set the variable to a copy of the repository's controllers/).
+`resolve` with no specs gives every controller directory there; with no
+--controllers, protocols.run tests the study's comparison among them
+(protocols.run.comparison).
 """
 import dataclasses
 import hashlib
@@ -51,7 +55,45 @@ class ZeroController:
     return self._action.copy()
 
 
-SCRIPTED = {"zero": ZeroController}
+class StandStill:
+  """Stands where it starts, whatever the command: the shipped blind
+  controller's standing skill (agents.standing), shown a zero command.
+
+  A refusal's fixture (outcomes.py). Holding the standing PD targets
+  (ZeroController) does not stand: the robot sags and tips forward within
+  1.5 s, with the joints held up to ten times stiffer too. The standing
+  network does, wherever it is shown a zero command from an episode's start.
+  Loading it needs JAX and the shipped controllers/blind/standing.
+  """
+
+  task_name = "blind"
+
+  def __init__(self, network=None):
+    """network: the controller shown the zero command (default: the
+    shipped standing network, `standing_network`)."""
+    if network is None:
+      from agents import composition  # pylint: disable=import-outside-toplevel
+      network = composition.build(standing_network())
+    self._stand = network
+    self.task_options = dict(network.task_options)
+
+  def reset(self):
+    self._stand.reset()
+
+  def act(self, timestep):
+    observation = dict(timestep.observation)
+    observation["command"] = np.zeros_like(observation["command"])
+    return self._stand.act(timestep._replace(observation=observation))
+
+
+def standing_network():
+  """The shipped blind controller's standing network (StandStill's)."""
+  return os.path.join(shipped_dir(), "blind", "standing", "checkpoint.npz")
+
+
+SCRIPTED = {"zero": ZeroController, "stand": StandStill}
+# The file a scripted controller runs, if any: part of what it is (`checksum`).
+SCRIPTED_FILES = {"stand": standing_network}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,10 +109,15 @@ def checksum(source):
   its controller.json composes (agents.composition.checksum: an evaluation
   report rewritten beside them changes nothing); of any other directory, all
   its files (relative paths and contents, sorted); of a checkpoint file, its
-  bytes; of a scripted or outside controller, its name."""
+  bytes; of a scripted or outside controller, its name (and the bytes of
+  the network a scripted one runs: SCRIPTED_FILES)."""
   digest = hashlib.sha256()
   if source.startswith((SCRIPTED_PREFIX, PYTHON_PREFIX)):
     digest.update(source.encode())
+    runs = SCRIPTED_FILES.get(source[len(SCRIPTED_PREFIX):]) if source.startswith(
+        SCRIPTED_PREFIX) else None
+    if runs is not None:
+      _add_file(digest, runs())
     return digest.hexdigest()
   if os.path.isfile(source):
     with open(source, "rb") as f:
@@ -93,6 +140,38 @@ def checksum(source):
   return digest.hexdigest()
 
 
+def _add_file(digest, path):
+  """Feeds the bytes of file `path` (one a scripted controller runs) to `digest`.
+
+  Raises:
+    ValueError: if there is no such file.
+  """
+  if not os.path.isfile(path):
+    raise ValueError(f"{path} is not there: the scripted controller runs it")
+  with open(path, "rb") as f:
+    for block in iter(lambda: f.read(1 << 20), b""):
+      digest.update(block)
+
+
+def shipped_specs(default_dir=None):
+  """The controller directories (those with a controller.json) in
+  `default_dir` (default: `shipped_dir()`), sorted by name.
+
+  Raises:
+    ValueError: if there is no such directory, or no controller in it.
+  """
+  default_dir = default_dir or shipped_dir()
+  if not os.path.isdir(default_dir):
+    raise ValueError(f"no controllers given and no directory {default_dir}; pass "
+                     f"--controllers DIR[,DIR...] or set {CONTROLLERS_VARIABLE}")
+  specs = [os.path.join(default_dir, d) for d in sorted(os.listdir(default_dir))
+           if os.path.isfile(os.path.join(default_dir, d, "controller.json"))]
+  if not specs:
+    raise ValueError(f"no controllers given and none shipped in {default_dir}; "
+                     "pass --controllers DIR[,DIR...] or scripted:zero")
+  return specs
+
+
 def resolve(specs=None, default_dir=None):
   """ControllerRefs for `specs` (list of str), or for every controller
   directory (one with a controller.json) in `default_dir` (default:
@@ -102,16 +181,7 @@ def resolve(specs=None, default_dir=None):
     ValueError: for a missing directory or checkpoint file, an unknown
       scripted controller, a repeated name, or no controllers at all.
   """
-  if not specs:
-    default_dir = default_dir or shipped_dir()
-    if not os.path.isdir(default_dir):
-      raise ValueError(f"no controllers given and no directory {default_dir}; pass "
-                       f"--controllers DIR[,DIR...] or set {CONTROLLERS_VARIABLE}")
-    specs = [os.path.join(default_dir, d) for d in sorted(os.listdir(default_dir))
-             if os.path.isfile(os.path.join(default_dir, d, "controller.json"))]
-    if not specs:
-      raise ValueError(f"no controllers given and none shipped in {default_dir}; "
-                       "pass --controllers DIR[,DIR...] or scripted:zero")
+  specs = specs or shipped_specs(default_dir)
   refs = []
   for spec in specs:
     if spec.startswith(SCRIPTED_PREFIX):

@@ -12,6 +12,11 @@ when a foot lands in a pit, when it steps down more than 0.6 m, or when it
 walks onto a slope steeper than 50 deg. Its apparatus follows the study's
 maps with the near edge at x = 0; this copy of the maps is test scaffolding,
 not the world's geometry.
+
+Two other stand-ins test refusals (outcomes.py): make_standing_scene's
+stands where it starts, both feet down; make_cautious_scene's walks as the
+first does but, where that one would fall, stops STOP_BEFORE_EDGE before
+the near edge and stands there.
 """
 import math
 import time
@@ -33,6 +38,8 @@ MAX_STEP_DOWN = 0.6
 MAX_SLOPE_DEG = 50.0
 FALL_SPEED = 2.0
 DT = 0.02
+STOP_BEFORE_EDGE = 0.3  # m, pelvis before the near edge where the cautious one stops
+BEHAVIOURS = ("walk", "stand", "cautious")
 
 
 def study_apparatus(kind, d):
@@ -54,9 +61,12 @@ class FakeScene:
 
   control_timestep = DT
 
-  def __init__(self, kind, difficulty, delay=0.0):
+  def __init__(self, kind, difficulty, delay=0.0, behaviour="walk"):
+    if behaviour not in BEHAVIOURS:
+      raise ValueError(f"behaviour must be one of {BEHAVIOURS}, got {behaviour!r}")
     self.apparatus = study_apparatus(kind, difficulty)
     self._delay = delay
+    self._behaviour = behaviour
 
   def support_height(self, x, y):
     a = self.apparatus
@@ -81,8 +91,19 @@ class FakeScene:
     self._jitter = rng.normal(0.0, 0.02, 64)
     self._fall_from = None  # (time, pelvis x, pelvis z) when a fall began
     self._steps = []  # (touchdown time, x, y) per footfall, alternating L, R
+    self._stop_at = math.inf  # when it stops walking and stands, both feet down
     self._plan_steps()
+    if self._behaviour == "stand":
+      self._stand_from(0.0)
+    elif self._behaviour == "cautious" and math.isfinite(self._fall_at):
+      near = self.apparatus.near_edge_x - STOP_BEFORE_EDGE
+      self._stand_from(max(0.0, (near - self._x0) / SPEED))
     return dm_env.restart({})
+
+  def _stand_from(self, t):
+    """Stops at time t: no fall, no footfall after it."""
+    self._stop_at, self._fall_at = t, math.inf
+    self._steps = [s for s in self._steps if s[0] < t]
 
   def _plan_steps(self):
     a = self.apparatus
@@ -112,7 +133,7 @@ class FakeScene:
 
   def sample(self):
     t = self._t
-    moving = min(t, self._fall_at)
+    moving = min(t, self._fall_at, self._stop_at)
     x = self._x0 + SPEED * moving
     z = self.support_height(x, self._y) + PELVIS_HEIGHT
     if t > self._fall_at:
@@ -128,7 +149,7 @@ class FakeScene:
         if touchdown <= t:
           positions[foot] = (sx, sy, self.support_height(sx, sy))
           down = t < touchdown + STANCE and touchdown <= self._fall_at
-      forces[foot] = STANCE_FORCE if down else 0.0
+      forces[foot] = STANCE_FORCE if down or t >= self._stop_at else 0.0
     return trial_lib.Sample(
         time=t, pelvis=np.array([x, self._y, z]), pelvis_up_z=1.0,
         support_height=self.support_height(x, self._y), foot_force=forces,
@@ -138,6 +159,20 @@ class FakeScene:
 def make_scene(procedure, level_index, task_name="blind", task_options=None):
   del task_name, task_options
   return FakeScene(procedure.apparatus, float(procedure.difficulties[level_index]))
+
+
+def make_standing_scene(procedure, level_index, task_name="blind", task_options=None):
+  """As make_scene, but the stand-in stands where it starts (every trial a refusal)."""
+  del task_name, task_options
+  return FakeScene(procedure.apparatus, float(procedure.difficulties[level_index]),
+                   behaviour="stand")
+
+
+def make_cautious_scene(procedure, level_index, task_name="blind", task_options=None):
+  """As make_scene, but the stand-in stops before what it would fall on."""
+  del task_name, task_options
+  return FakeScene(procedure.apparatus, float(procedure.difficulties[level_index]),
+                   behaviour="cautious")
 
 
 def make_slow_scene(procedure, level_index, task_name="blind", task_options=None):

@@ -1,17 +1,24 @@
 """`python -m protocols.figure results/`: the study's 4 x 4 figure, from trials.csv alone.
 
 Rows: success rate, speed on or over the obstacle, speed of the last two
-steps before it, last-step placement; columns: slopes, drop-offs, gaps,
-bridges. One curve per controller against difficulty (0..1, bottom axis;
-the natural unit on the top axis), with a 95 % band: Wilson for success,
-percentile bootstrap of the mean (1000 resamples, seeded) for the others.
+steps before it, last-step placement, and, where any controller drawn
+refused a trial (outcomes.py), a refusal-rate row (the labs' no-go) under
+the success rate; columns: those of slopes, drop-offs, gaps and bridges
+that have trials. One curve per controller against
+difficulty (0..1, bottom axis; the natural unit on the top axis), each in
+its own colour and line style (protocols.styles), with a 95 % band when
+there are at most four curves (more bands hide each other): Wilson for
+the rates, percentile bootstrap of the mean (1000 resamples, seeded) for the
+others.
 Every trial with a defined value counts, whatever its outcome. Trials at
 the same difficulty are pooled whatever run or size they came from.
 Writes figure.png and figure.pdf into the results directory.
 
   python -m protocols.figure study/ [--controllers a,b,...] [--name figure]
 
-`--controllers` draws those alone, in that order (legend and colours);
+`--controllers` draws those alone, in that order (the legend's; the first,
+the base the others are measured against, is drawn wider; default: the
+study's controllers first, framework_blind leading);
 `--name` is the files' stem, so a directory can hold several figures.
 """
 import argparse
@@ -25,15 +32,23 @@ import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 import numpy as np  # pylint: disable=wrong-import-position
 
 from protocols import measures, tables  # pylint: disable=wrong-import-position
+from protocols import styles as styles_lib  # pylint: disable=wrong-import-position
 
 COLUMNS = (("slope", "Slopes"), ("dropoff", "Drop-offs"), ("gap", "Gaps"), ("bridge", "Bridges"))
 ROWS = (("success", "success rate"),
         ("speed_on_obstacle", "speed on / over\nobstacle (m/s)"),
         ("approach_speed", "speed, last 2 steps\nbefore it (m/s)"),
         ("last_step_placement", "last-step placement\n(toe - edge, m)"))
+# Drawn only where something was refused: a figure of results without
+# refusals stays as it was.
+REFUSAL_ROW = ("refused", "refusal rate")
+RATES = {"success": "success", "refused": "refused"}  # rate rows: the outcome counted
+ROW_HEIGHT = 3.0  # inches
 NATURAL_LABEL = {"slope": "slope angle (deg)", "dropoff": "drop height (m)",
                  "gap": "gap width (m)", "bridge": "bridge width (m)"}
 BOOTSTRAP_SEED = 0
+LEGEND_FONTSIZE = 12
+LINE_WIDTH, REFERENCE_WIDTH = 1.6, 2.8
 
 
 def curves(rows, measure, rng):
@@ -46,8 +61,8 @@ def curves(rows, measure, rng):
   for controller, levels in sorted(by_controller.items()):
     points = []
     for difficulty, members in sorted(levels.items()):
-      if measure == "success":
-        rate = measures.success_rate(r["outcome"] for r in members)
+      if measure in RATES:
+        rate = measures.outcome_rate((r["outcome"] for r in members), RATES[measure])
         points.append((difficulty, rate.rate, rate.lo, rate.hi))
       else:
         points.append((difficulty,) + measures.bootstrap_mean_interval(
@@ -72,40 +87,93 @@ def _natural_axis(ax, rows, apparatus):
   top.tick_params(labelsize=7)
 
 
+def figure_rows(rows):
+  """The (measure, label) rows drawn for these trials: ROWS, with the
+  refusal rate second where any trial was refused."""
+  if not any(r["outcome"] == "refused" for r in rows):
+    return list(ROWS)
+  return [ROWS[0], REFUSAL_ROW] + list(ROWS[1:])
+
+
+def columns(rows):
+  """The (apparatus, title) columns the rows have trials of, in COLUMNS' order;
+  all four when there are no rows at all (the empty layout says what is missing)."""
+  present = {r["apparatus"] for r in rows}
+  return [c for c in COLUMNS if c[0] in present] or list(COLUMNS)
+
+
+def _panel(ax, drawn, names, styles, bands):
+  """One measure's curves, in `names`' order (legend and z order)."""
+  for controller in (n for n in names if n in drawn):
+    d, value, lo, hi = drawn[controller]
+    style = styles[controller]
+    ax.plot(d, value, lw=_width(controller, names), label=controller, **style.line())
+    if bands:
+      ax.fill_between(d, lo, hi, color=style.colour, alpha=0.18, lw=0)
+
+
+def _width(controller, names):
+  """The first controller (the base the others are compared with) is drawn
+  wider, under the rest, so that it still shows where a curve lies on it."""
+  return REFERENCE_WIDTH if controller == names[0] and len(names) > 1 else LINE_WIDTH
+
+
+def _legend(figure, names, styles, bands, width_in):
+  """Every controller's full name with its colour and line style, under the
+  panels; the title says where the bands went."""
+  title = ("lines: mean or rate; bands: 95 % interval" if bands else
+           f"{len(names)} controllers: lines alone (95 % bands are drawn for "
+           f"{styles_lib.BAND_LIMIT} or fewer; pick them with --controllers)")
+  # 12 pt: the README shows the figure at about 40 % of its size.
+  handles = [styles_lib.handles(styles, [n], lw=_width(n, names) + 0.4)[0] for n in names]
+  figure.legend(handles, names, loc="outside lower center",
+                ncol=styles_lib.legend_columns(names, width_in, LEGEND_FONTSIZE),
+                frameon=False, fontsize=LEGEND_FONTSIZE, title=title, title_fontsize=10)
+
+
 def draw(directory, formats=("png", "pdf"), controllers=None, name="figure"):
   """Draws the figure from directory/trials.csv; returns the paths written.
 
-  `controllers` (names) draws only those, in that order; default: every
-  controller, sorted.
+  One column per obstacle that has trials. `controllers` (names) draws only
+  those, in that order; default: every controller, the study's first
+  (styles.order). Bands only for up to styles.BAND_LIMIT controllers.
   Raises:
     ValueError: if a named controller has no trials there.
   """
   rows = tables.read_trials(os.path.join(directory, "trials.csv"))
   rng = np.random.default_rng(BOOTSTRAP_SEED)
   if controllers is None:
-    controller_names = sorted({r["controller"] for r in rows})
+    controller_names = styles_lib.order(r["controller"] for r in rows)
   else:
-    controller_names = list(controllers)
+    controller_names = list(dict.fromkeys(controllers))
     missing = sorted(set(controller_names) - {r["controller"] for r in rows})
     if missing:
       raise ValueError(f"no trials of {', '.join(missing)} in {directory}")
     rows = [r for r in rows if r["controller"] in set(controller_names)]
-  colours = {n: plt.cm.tab10(i % 10) for i, n in enumerate(controller_names)}
-  figure, axes = plt.subplots(len(ROWS), len(COLUMNS), figsize=(14, 12), sharex=True,
-                              squeeze=False)
-  for j, (apparatus, title) in enumerate(COLUMNS):
+  styles = styles_lib.assign(controller_names)
+  bands = len(controller_names) <= styles_lib.BAND_LIMIT
+  shown = columns(rows)
+  measure_rows = figure_rows(rows)
+  # 3.5 inches a column; a single column is widened so the legend's full
+  # names and the row labels still fit.
+  width = max(7.0, 3.5 * len(shown))
+  figure, axes = plt.subplots(len(measure_rows), len(shown),
+                              figsize=(width, ROW_HEIGHT * len(measure_rows)), sharex=True,
+                              squeeze=False, layout="constrained")
+  for j, (apparatus, title) in enumerate(shown):
     mine = [r for r in rows if r["apparatus"] == apparatus]
-    for i, (measure, label) in enumerate(ROWS):
+    for i, (measure, label) in enumerate(measure_rows):
       ax = axes[i, j]
       ax.set_xlim(0, 1)
       ax.grid(alpha=0.3)
+      if measure in RATES:
+        ax.set_ylim(-0.03, 1.03)
       if i == 0:
         ax.set_title(title, pad=28)
-        ax.set_ylim(-0.03, 1.03)
         _natural_axis(ax, mine, apparatus)
       if j == 0:
         ax.set_ylabel(label)
-      if i == len(ROWS) - 1:
+      if i == len(measure_rows) - 1:
         ax.set_xlabel("difficulty")
       if measure == "last_step_placement":
         ax.axhline(0.0, color="k", lw=0.8)
@@ -113,18 +181,9 @@ def draw(directory, formats=("png", "pdf"), controllers=None, name="figure"):
         ax.text(0.5, 0.5, "no trials", ha="center", va="center", transform=ax.transAxes,
                 color="0.5")
         continue
-      drawn = curves(mine, measure, rng)
-      for controller in (n for n in controller_names if n in drawn):
-        d, value, lo, hi = drawn[controller]
-        ax.plot(d, value, color=colours[controller], lw=1.5, label=controller)
-        ax.fill_between(d, lo, hi, color=colours[controller], alpha=0.2, lw=0)
-  handles = [plt.Line2D([], [], color=colours[n], lw=2) for n in controller_names]
-  if handles:
-    # Four to a row: eight long names in one row run off the page.
-    figure.legend(handles, controller_names, loc="lower center", ncol=min(4, len(handles)),
-                  frameon=False)
-  legend_rows = max(1, -(-len(handles) // 4))
-  figure.tight_layout(rect=(0, 0.025 + 0.02 * legend_rows, 1, 1))
+      _panel(ax, curves(mine, measure, rng), controller_names, styles, bands)
+  if controller_names:
+    _legend(figure, controller_names, styles, bands, width)
   paths = []
   for extension in formats:
     path = os.path.join(directory, f"{name}.{extension}")

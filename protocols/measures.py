@@ -8,7 +8,8 @@ A measure that a trial cannot supply (the robot fell before the edge, never
 got on the obstacle, ...) is NaN.
 
 - success rate per level: the fraction of trials whose outcome is
-  'success' (outcomes.py), with a Wilson score interval.
+  'success' (outcomes.py), with a Wilson score interval; the refusal rate
+  likewise of 'refused' (the labs' no-go; every other outcome is a go).
 - speed on or over the obstacle:
   slope and bridge (several steps on it): from the moment the pelvis
     crosses the near edge until it crosses the far edge (or the trial ends,
@@ -86,8 +87,14 @@ class Rate:
 
 def success_rate(outcomes, z=Z_95):
   """Rate of 'success' among `outcomes` (strings), with its Wilson interval."""
+  return outcome_rate(outcomes, "success", z)
+
+
+def outcome_rate(outcomes, wanted, z=Z_95):
+  """Rate of outcome `wanted` (e.g. 'refused') among `outcomes`, with its
+  Wilson interval; Rate.successes counts the `wanted` ones."""
   outcomes = list(outcomes)
-  k, n = sum(o == "success" for o in outcomes), len(outcomes)
+  k, n = sum(o == wanted for o in outcomes), len(outcomes)
   lo, hi = wilson_interval(k, n, z)
   return Rate(k / n if n else math.nan, lo, hi, k, n)
 

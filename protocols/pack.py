@@ -10,7 +10,10 @@ replay, a carpet or a resumed run.
 
 Pack holds the directory as a protocol run does (tables.exclusive). Unpack
 never overwrites rows: an existing footfalls.csv is left alone when it holds
-the parts' rows already, and refused when it holds anything else.
+the parts' rows already, and refused when it holds anything else. It checks
+the parts against trials.csv first, as pack checks the table: a damaged
+part, a missing one, or any trial whose footfalls are not its footfall_count
+is refused, and nothing is written.
 """
 import argparse
 import csv
@@ -18,6 +21,7 @@ import gzip
 import io
 import os
 import sys
+import zlib
 
 from protocols import retire
 from protocols import tables
@@ -125,6 +129,16 @@ def _check_complete(directory, rows):
         "repair it before packing")
 
 
+def _read_part(path):
+  """The rows of one part. A truncated or altered gzip (its CRC and length
+  are checked at its end) is a ValueError naming the file, not zlib's error."""
+  try:
+    return _read_raw(path, gzip.open)
+  except (EOFError, zlib.error, gzip.BadGzipFile, UnicodeDecodeError, csv.Error) as error:
+    raise ValueError(f"{path} is damaged ({type(error).__name__}: {error}); restore it "
+                     f"(git checkout -- {path}) or pack it again from its footfalls.csv") from None
+
+
 def read_parts(directory):
   """Every row of DIR/footfalls/*.csv.gz, parts in file-name order."""
   parts = os.path.join(directory, PARTS)
@@ -133,8 +147,22 @@ def read_parts(directory):
   rows = []
   for file_name in sorted(os.listdir(parts)):
     if file_name.endswith(SUFFIX):
-      rows.extend(_read_raw(os.path.join(parts, file_name), gzip.open))
+      rows.extend(_read_part(os.path.join(parts, file_name)))
   return rows
+
+
+def _check_parts(directory, rows):
+  """Unpacking parts that lack rows would write a footfalls.csv that a run
+  then takes for complete; name the controllers whose footfalls are wrong."""
+  wrong, orphans = mismatches(directory, rows)
+  if wrong or orphans:
+    column = tables.KEY_COLUMNS.index("controller")
+    names = sorted({key[column] for key in wrong + orphans})
+    raise ValueError(
+        f"{directory}: {PARTS}/ does not match trials.csv ({len(wrong)} trials with other "
+        f"footfalls than their footfall_count, {len(orphans)} footfalls of trials not in "
+        f"it), for controller(s) {', '.join(names)}: a part is missing or stale; restore "
+        f"{PARTS}/ (git checkout -- {os.path.join(directory, PARTS)})")
 
 
 def unpack(directory):
@@ -142,9 +170,11 @@ def unpack(directory):
 
   Returns the number of rows written (0 when footfalls.csv already held them).
   Raises:
-    ValueError: if there are no parts, or footfalls.csv exists with other rows.
+    ValueError: if there are no parts, a part is damaged, the parts do not
+      match trials.csv, or footfalls.csv exists with other rows.
   """
   rows = read_parts(directory)
+  _check_parts(directory, rows)
   target = os.path.join(directory, "footfalls.csv")
   with tables.exclusive(directory):
     if os.path.exists(target):
@@ -180,6 +210,8 @@ def main(argv=None):
               f"{os.path.join(args.directory, PARTS, part_name(controller))}")
   except ValueError as error:
     parser.exit(2, f"protocols.pack: {error}\n")
+  except OSError as error:  # an unreadable part or an unwritable directory
+    parser.exit(2, f"protocols.pack: {error.strerror or error}: {error.filename or args.directory}\n")
   return 0
 
 

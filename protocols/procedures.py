@@ -13,6 +13,11 @@ replayed alone, in any process. (The number of levels is part of a level's
 identity: level 1 of 11 is d = 0.1, of 101 it is d = 0.01.) Names enter the
 seed through SHA-256, never Python's salted hash(). The one seed gives the
 environment's random state and the start pose's draws.
+
+A replication (`protocols.run --seed N`) draws fresh trials: with a
+replication seed N >= 1, N is the SeedSequence's spawn key, so every trial
+gets a seed of its own stream, apart from the study's. The default, 0,
+adds nothing: the study's seeds, exactly as before replications existed.
 """
 import dataclasses
 import hashlib
@@ -68,10 +73,13 @@ class Procedure:
   time_limit: float = TIME_LIMIT
   criteria: outcomes.Criteria = outcomes.Criteria()
   thresholds: footfalls.Thresholds = footfalls.Thresholds()
+  replication_seed: int = 0  # 0: the study's trials; N >= 1: a replication's (module)
 
   def __post_init__(self):
     if self.num_levels < 1 or self.trials_per_level < 1:
       raise ValueError("a procedure needs at least one level and one trial per level")
+    if not isinstance(self.replication_seed, int) or self.replication_seed < 0:
+      raise ValueError(f"a replication seed is an integer >= 0, got {self.replication_seed!r}")
 
   @property
   def difficulties(self):
@@ -87,7 +95,10 @@ class Procedure:
   def trial_seed(self, level_index, trial_index):
     """The trial's seed, a uint32 (what np.random.RandomState accepts)."""
     entropy = [_word(self.name), _word(self.apparatus), self.num_levels, level_index, trial_index]
-    return int(np.random.SeedSequence(entropy).generate_state(1, np.uint32)[0])
+    # No spawn key at 0: the seeds every earlier result was written with.
+    spawn_key = (self.replication_seed,) if self.replication_seed else ()
+    sequence = np.random.SeedSequence(entropy, spawn_key=spawn_key)
+    return int(sequence.generate_state(1, np.uint32)[0])
 
   def trial(self, level_index, trial_index):
     """The TrialSpec of one trial."""
@@ -110,12 +121,23 @@ class Procedure:
         trials_per_level=trials_per_level or self.trials_per_level)
 
   def as_dict(self):
-    return dataclasses.asdict(self)
+    """The procedure as manifest.json records it. The replication seed only
+    when it is not 0: a default run's entry stays what it always was, so
+    results written before replications existed compare equal."""
+    fields = dataclasses.asdict(self)
+    if not self.replication_seed:
+      del fields["replication_seed"]
+    return fields
 
 
-def _word(text):
-  """A stable 64-bit integer from a string."""
-  return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "little")
+def stable_word(text, bits=64):
+  """A stable integer of `bits` bits (a multiple of 8) from a string, never
+  Python's salted hash: the low bits of one SHA-256, so the 32-bit word is
+  the 64-bit word's low half."""
+  return int.from_bytes(hashlib.sha256(text.encode()).digest()[:bits // 8], "little")
+
+
+_word = stable_word
 
 
 PROCEDURES = {name: Procedure(name, APPARATUS[name]) for name in NAMES}

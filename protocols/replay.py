@@ -6,8 +6,9 @@
       [--video trial.mp4] [--filmstrip trial.png] [--size W H] [--fps F] [--every S]
 
 A trial is rebuilt from what the results directory recorded: its procedure
-(manifest.json, with the number of levels from the row), its seed (from its
-key, as the run made it), the controller's source (manifest.json) and the
+(manifest.json, with the number of levels from the row, and the replication
+seed of a `protocols.run --seed N` run), its seed (from its key and that
+replication seed, as the run made it), the controller's source (manifest.json) and the
 scene backend the run used (manifest.json; --backend overrides). It is run
 again through protocols.trial.run_trial and its trials.csv row and
 footfalls.csv rows, written as text the way the tables write them, must
@@ -42,9 +43,9 @@ if __name__ == "__main__":
 import argparse
 import csv
 import dataclasses
-import importlib
 import json
 
+import agents
 from protocols import controllers as controllers_lib
 from protocols import footfalls as footfalls_lib
 from protocols import manifest as manifest_lib
@@ -262,13 +263,6 @@ def check(replayed, results):
                  + "\nwhy it may differ:\n  " + "\n  ".join(explanations(results, replayed.row)))
 
 
-def _import(backend):
-  module, _, name = backend.partition(":")
-  if not module or not name:
-    raise ValueError(f"a backend is module:function, got {backend!r}")
-  return getattr(importlib.import_module(module), name)
-
-
 def replay(results, rows, backend=None, film=None):
   """Runs each recorded trial row again, as protocols.run ran it (one scene
   per level and controller interface); yields a Replayed per row.
@@ -301,7 +295,7 @@ def replay(results, rows, backend=None, film=None):
     if key != scene_key:
       scene = None  # free the old model before compiling the next
       # Options only when there are some, as protocols.run passes them.
-      scene = _import(chosen)(procedure, level, task, *([options] if options else []))
+      scene = agents.import_entry(chosen)(procedure, level, task, *([options] if options else []))
       scene_key = key
     spec = procedure.trial(level, int(row["trial_index"]))
     if film is None:

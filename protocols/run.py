@@ -1,8 +1,17 @@
 """`python -m protocols.run slopes|dropoffs|gaps|bridges|all`: run the study's trials.
 
-  python -m protocols.run slopes [--controllers controllers/blind,...]
+  python -m protocols.run slopes [--controllers all|controllers/blind,...]
       [--size quick|study|full] [--levels N --trials M] [--workers K] [--out results/]
-      [--executor local|ray [--address auto|HOST:PORT]]
+      [--seed N] [--executor local|ray [--address auto|HOST:PORT]]
+
+With no --controllers it tests the study's comparison on that obstacle:
+framework_blind (the blind base), the obstacle's single-test controller
+(visual_single_<obstacle>) and visual_multi, from the shipped controllers;
+`all` as the procedure tests the four single-test ones beside the other
+two. `--controllers all` tests every shipped controller. `--seed N` (N >= 1)
+is a replication: every trial gets a fresh seed derived from N
+(protocols.procedures); the default, 0, is the study's seeds. A results
+directory holds one seed (manifest.json records it) and refuses another.
 
 Trials run in parallel over K workers (default: all cores), grouped by
 difficulty level so that each worker compiles one model per level: local
@@ -15,6 +24,7 @@ that are missing. At the end it prints a summary per controller and
 difficulty band and draws the figure (protocols.figure).
 """
 import argparse
+import contextlib
 import dataclasses
 import importlib
 import json
@@ -27,6 +37,7 @@ import time
 import traceback
 from typing import Tuple
 
+import agents
 from protocols import controllers as controllers_lib
 from protocols import manifest as manifest_lib
 from protocols import measures, procedures, tables, trial
@@ -76,16 +87,11 @@ def _key(procedure, level, controller, trial_index):
 
 # --- Running chunks. -----------------------------------------------------------
 
-def _import(backend):
-  module, _, name = backend.partition(":")
-  return getattr(importlib.import_module(module), name)
-
-
 class _Worker:
   """Runs chunks; keeps its controllers and its last scene."""
 
   def __init__(self, backend):
-    self._make_scene = _import(backend)
+    self._make_scene = agents.import_entry(backend)
     self._controllers = {}
     self._scene_key, self._scene = None, None
 
@@ -134,6 +140,10 @@ def _worker_main(backend, tasks, results, parent):
           os._exit(1)
         results.put(("result", result))
     results.put(("done", None))
+  except (ValueError, ImportError) as error:
+    # Bad input (a controller that cannot be built): its message, as the
+    # runner's own process would give it, not a worker's traceback.
+    results.put(("refused", str(error)))
   except BaseException:  # pylint: disable=broad-except
     results.put(("error", traceback.format_exc()))
 
@@ -172,6 +182,8 @@ def execute(chunks, backend, workers):
         if dead:
           raise RuntimeError(f"a trial worker died (exit code {dead[0]})") from None
         continue
+      if kind == "refused":
+        raise ValueError(payload)
       if kind == "error":
         raise RuntimeError(f"a trial worker failed:\n{payload}")
       if kind == "done":
@@ -276,9 +288,35 @@ def run(procedure_list, controller_refs, out, workers, backend=DEFAULT_BACKEND,
   if executor == "ray":
     from agents import ray_runtime  # pylint: disable=import-outside-toplevel
     ray_runtime.import_ray()  # before any file is touched: a clear error if missing
-  with tables.exclusive(out):
+  with results_directory(out):
     return _run_holding(procedure_list, controller_refs, out, workers, backend, progress,
                         argv, executor, address)
+
+
+@contextlib.contextmanager
+def results_directory(out):
+  """Holds results directory `out` (tables.exclusive), made if need be; if
+  what runs inside fails and leaves the directory it made empty, removes it:
+  a refused or failed run leaves nothing behind.
+
+  Raises:
+    ValueError: if `out` is a file or cannot be made, or another run holds it.
+  """
+  if os.path.exists(out) and not os.path.isdir(out):
+    raise ValueError(f"--out {out} is a file, not a directory: name a results directory")
+  made = not os.path.exists(out)
+  try:
+    os.makedirs(out, exist_ok=True)
+  except OSError as error:  # under /sys or /proc, read-only, no permission
+    raise ValueError(f"--out {out}: cannot make a results directory there "
+                     f"({_os_message(error)})") from None
+  try:
+    with tables.exclusive(out):
+      yield
+  except BaseException:
+    if made and os.path.isdir(out) and not os.listdir(out):
+      os.rmdir(out)
+    raise
 
 
 def _run_holding(procedure_list, controller_refs, out, workers, backend, progress, argv,
@@ -287,8 +325,8 @@ def _run_holding(procedure_list, controller_refs, out, workers, backend, progres
     from protocols import ray_executor  # pylint: disable=import-outside-toplevel
   results = tables.Results(out)
   completed = results.open()
-  manifest_lib.update(os.path.join(out, "manifest.json"),
-                      manifest_lib.build(procedure_list, controller_refs, backend, argv))
+  # Checks now whether the run is refused; writes as controllers produce rows.
+  recorder = open_manifest(out, procedure_list, controller_refs, backend, argv, completed)
   chunks = plan(procedure_list, controller_refs, completed, workers or os.cpu_count() or 1)
   total = sum(p.num_trials for p in procedure_list) * len(controller_refs)
   bar = Progress(total, total - sum(len(c.trial_indices) for c in chunks), enabled=progress)
@@ -298,14 +336,94 @@ def _run_holding(procedure_list, controller_refs, out, workers, backend, progres
     stream = execute(chunks, backend, workers or os.cpu_count() or 1)
   try:
     for result in stream:
+      recorder.record(result.controller)
       results.record(result)
       bar.advance()
   finally:
     bar.close()
+  return read_rows(results.trials.path, procedure_list, controller_refs)
+
+
+def open_manifest(out, procedure_list, controller_refs, backend, argv, completed):
+  """The run's manifest_lib.Recorder for `out`, whose rows have trial keys
+  `completed`; one replication seed for all the procedures.
+
+  Raises:
+    ValueError: if the procedures have several seeds, or the run is refused.
+  """
+  seeds = sorted({p.replication_seed for p in procedure_list})
+  if len(seeds) > 1:
+    raise ValueError(f"one run has one replication seed, these procedures have {seeds}")
+  column = tables.KEY_COLUMNS.index("controller")
+  with_rows = {key[column] for key in completed}
+  new = manifest_lib.build(procedure_list, controller_refs, backend, argv,
+                           seeds[0] if seeds else 0)
+  return manifest_lib.Recorder(os.path.join(out, "manifest.json"), new, with_rows)
+
+
+def read_rows(path, procedure_list, controller_refs):
+  """The trials.csv rows (tables.read_trials) of these procedures and
+  controllers; none if the table is not there (no trial has run)."""
+  if not os.path.exists(path):
+    return []
   wanted = {(p.name, p.num_levels) for p in procedure_list}
   names = {r.name for r in controller_refs}
-  return [r for r in tables.read_trials(results.trials.path)
+  return [r for r in tables.read_trials(path)
           if (r["procedure"], r["levels"]) in wanted and r["controller"] in names]
+
+
+# --- Which controllers. ------------------------------------------------------------
+
+# The study's comparison on one obstacle, around its single-test controller.
+BASE_CONTROLLER = "framework_blind"
+SINGLE_TEST = "visual_single_{}"
+MULTI_TEST = "visual_multi"
+ALL = "all"  # --controllers all: every shipped controller
+
+
+def comparison(procedure_names):
+  """The shipped controllers' names a run of `procedure_names` tests by
+  default: the blind base, each obstacle's single-test controller, the
+  multi-test one."""
+  return ([BASE_CONTROLLER] + [SINGLE_TEST.format(n) for n in procedure_names]
+          + [MULTI_TEST])
+
+
+def controller_refs(text, procedure_names):
+  """ControllerRefs for --controllers `text` (None: not given).
+
+  None: the study's comparison (`comparison`) among the shipped controllers;
+  'all': every shipped controller; else comma-separated specs
+  (controllers_lib.resolve), 'all' among them standing for every shipped one.
+
+  Raises:
+    ValueError: for an empty list or name, a default controller that is not
+      shipped, or a spec resolve refuses.
+  """
+  if text is None:
+    shipped = controllers_lib.shipped_dir()
+    names = comparison(procedure_names)
+    missing = [n for n in names
+               if not os.path.isfile(os.path.join(shipped, n, "controller.json"))]
+    if missing:
+      raise ValueError(f"the study's comparison for {', '.join(procedure_names)} needs "
+                       f"{', '.join(missing)}, which {shipped} does not hold; pass "
+                       f"--controllers all (every controller there) or --controllers DIR,... "
+                       f"(or set {controllers_lib.CONTROLLERS_VARIABLE})")
+    return controllers_lib.resolve([os.path.join(shipped, n) for n in names])
+  if not text.strip():
+    raise ValueError("--controllers is empty: name controllers, or leave it out for the "
+                     "study's comparison, or say --controllers all")
+  specs = [spec.strip() for spec in text.split(",")]
+  if not all(specs):
+    raise ValueError(f"--controllers {text!r} has an empty name between its commas")
+  expanded = []
+  for spec in specs:
+    if spec == ALL:
+      expanded.extend(controllers_lib.shipped_specs())
+    else:
+      expanded.append(spec)
+  return controllers_lib.resolve(expanded)
 
 
 def _parser():
@@ -313,8 +431,10 @@ def _parser():
                                    description=__doc__.split("\n")[0])
   parser.add_argument("procedure", choices=procedures.NAMES + ("all",))
   parser.add_argument("--controllers", help="comma-separated controller directories, "
-                      "python:package.module:factory (an outside controller) or scripted:zero "
-                      "(default: every controller in controllers/ or $CASSIE_SUITE_CONTROLLERS)")
+                      "python:package.module:factory (an outside controller) or scripted:zero; "
+                      "'all': every shipped controller (controllers/ or "
+                      "$CASSIE_SUITE_CONTROLLERS); default: the study's comparison for the "
+                      "obstacle: framework_blind, visual_single_<obstacle>, visual_multi")
   parser.add_argument("--size", choices=tuple(procedures.SIZES), default=procedures.DEFAULT_SIZE,
                       help="quick: 11 levels x 5 trials; study: 21 x 20; full: the study's "
                       "101 x 50")
@@ -330,18 +450,30 @@ def _parser():
   parser.add_argument("--address", help="with --executor ray: a running cluster ('auto' or "
                       "HOST:PORT); default: start a local Ray sized to --workers")
   parser.add_argument("--out", default="results")
+  parser.add_argument("--seed", type=int, default=0,
+                      help="replication seed: N >= 1 gives every trial a fresh seed derived "
+                      "from N (a results directory holds one seed); default 0: the study's "
+                      "seeds")
   parser.add_argument("--backend", default=DEFAULT_BACKEND,
                       help="module:function making a scene per level (default: the world; "
                       "protocols.fake_world:make_scene is a physics-free stand-in)")
   parser.add_argument("--no-figure", action="store_true")
   parser.add_argument("--quiet", action="store_true", help="no progress bar")
   # dest is not 'procedure': that is the positional apparatus name.
-  parser.add_argument("--procedure", dest="design", choices=("sweep", "staircase"),
+  parser.add_argument("--procedure", dest="design", choices=("sweep", "staircase", "quest"),
                       default="sweep", help="sweep (default): every level, --trials each; "
                       "staircase: the Adolph lab's up-down staircase (protocols.staircase) "
                       "on --levels levels (default 101), at most --trials trials (default 40) "
-                      "per controller, one trial at a time (--size, --workers unused)")
+                      "per controller, one trial at a time (--size, --workers unused); "
+                      "quest: QUEST+ (protocols.quest; pip install -e \".[quest]\"), "
+                      "the same way")
   return parser
+
+
+def _os_message(error):
+  """An OSError in words, with the path it concerns ('Permission denied: /sys/x')."""
+  where = error.filename if error.filename is not None else ""
+  return f"{error.strerror or error}" + (f": {where}" if where else "")
 
 
 def main(argv=None):
@@ -352,29 +484,42 @@ def main(argv=None):
     value = getattr(args, flag)
     if value is not None and value < 1:
       parser.error(f"--{flag} must be at least 1")
+  if args.seed < 0:
+    parser.error("--seed must be at least 0 (0: the study's seeds)")
   names = procedures.NAMES if args.procedure == "all" else (args.procedure,)
-  runner, staircase = run, None
-  if args.design == "sweep":
-    procedure_list = [procedures.get(n, args.size, args.levels, args.trials) for n in names]
   try:
-    if args.address is not None and args.executor != "ray":
-      raise ValueError("--address goes with --executor ray")
-    if args.design == "staircase":
-      if args.executor != "local":
-        raise ValueError("a staircase runs one trial at a time, each chosen by the last: "
-                         "it has no executor but the local one")
-      from protocols import staircase  # pylint: disable=import-outside-toplevel
-      procedure_list = [staircase.procedure(n, args.levels, args.trials) for n in names]
-      runner = staircase.run
-    refs = controllers_lib.resolve(args.controllers.split(",") if args.controllers else None)
-    extra = dict(executor=args.executor, address=args.address) if runner is run else {}
-    rows = runner(procedure_list, refs, args.out, args.workers, args.backend,
-                  progress=not args.quiet, argv=["protocols.run"] + list(argv), **extra)
+    _main(args, names, argv)
   except (ValueError, ImportError) as error:
     parser.exit(2, f"protocols.run: {error}\n")
+  except OSError as error:  # an --out that cannot be made or written: /sys, /proc, a full disk
+    parser.exit(2, f"protocols.run: {_os_message(error)}\n")
   except KeyboardInterrupt:
     parser.exit(130, "\nprotocols.run: interrupted; completed trials are saved, "
                 "rerun the same command to resume\n")
+  return 0
+
+
+def _main(args, names, argv):
+  """Runs, summarises and draws what main's arguments ask for."""
+  runner, staircase = run, None
+  if args.address is not None and args.executor != "ray":
+    raise ValueError("--address goes with --executor ray")
+  if args.design in ("staircase", "quest"):
+    if args.executor != "local":
+      raise ValueError(f"a {args.design} runs one trial at a time, each chosen by the last: "
+                       "it has no executor but the local one")
+    # Either adaptive module: procedure, run and summary alike.
+    # (quest.run refuses with an ImportError, exit 2, if questplus is missing.)
+    staircase = importlib.import_module(f"protocols.{args.design}")
+    procedure_list = [staircase.procedure(n, args.levels, args.trials) for n in names]
+    runner = staircase.run
+  else:
+    procedure_list = [procedures.get(n, args.size, args.levels, args.trials) for n in names]
+  procedure_list = [dataclasses.replace(p, replication_seed=args.seed) for p in procedure_list]
+  refs = controller_refs(args.controllers, names)
+  extra = dict(executor=args.executor, address=args.address) if runner is run else {}
+  rows = runner(procedure_list, refs, args.out, args.workers, args.backend,
+                progress=not args.quiet, argv=["protocols.run"] + list(argv), **extra)
   print(summary(rows))
   if staircase is not None:
     print(staircase.summary(procedure_list, refs, args.out))
@@ -382,7 +527,6 @@ def main(argv=None):
     from protocols import figure  # pylint: disable=import-outside-toplevel
     for path in figure.draw(args.out):
       print(f"figure: {path}")
-  return 0
 
 
 if __name__ == "__main__":

@@ -46,7 +46,6 @@ from typing import List, Optional
 
 import numpy as np
 
-from protocols import manifest as manifest_lib
 from protocols import procedures, psychometric, tables
 from protocols import run as run_lib
 
@@ -296,15 +295,16 @@ def run(procedure_list, controller_refs, out, workers=1, backend=run_lib.DEFAULT
   for p in procedure_list:
     if not isinstance(p, StaircaseProcedure):
       raise ValueError(f"{p.name} is not a staircase procedure (staircase.procedure makes one)")
-  with tables.exclusive(out):
+  with run_lib.results_directory(out):
     return _run_holding(procedure_list, controller_refs, out, backend, progress, argv)
 
 
 def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
   results = tables.Results(out)
-  results.open()
-  manifest_lib.update(os.path.join(out, "manifest.json"),
-                      manifest_lib.build(procedure_list, controller_refs, backend, argv))
+  completed = results.open()
+  # As protocols.run: refused now, written as controllers produce rows.
+  recorder = run_lib.open_manifest(out, procedure_list, controller_refs, backend, argv,
+                                   completed)
   refs = {ref.name: ref for ref in controller_refs}
   staircases = restore_all(procedure_list, controller_refs, out)
   # The bar counts the whole budget of each unfinished staircase; one that
@@ -322,15 +322,14 @@ def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
           worker = run_lib._Worker(backend)  # pylint: disable=protected-access
         chunk = run_lib.Chunk(p, refs[name], trial.level_index, (trial.trial_index,))
         (result,) = worker.run(chunk)
+        recorder.record(result.controller)
         results.record(result)
         staircase.record(result.ending.outcome == "success")
         bar.advance()
       bar.total -= expected - len(staircase.history)
   finally:
     bar.close()
-  wanted = {(p.name, p.num_levels) for p in procedure_list}
-  return [r for r in tables.read_trials(results.trials.path)
-          if (r["procedure"], r["levels"]) in wanted and r["controller"] in refs]
+  return run_lib.read_rows(results.trials.path, procedure_list, controller_refs)
 
 
 def summary(procedure_list, controller_refs, out):

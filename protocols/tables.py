@@ -7,7 +7,8 @@ detects and drops that line before anything is appended again. A trial is
 complete when its row is in trials.csv. Its footfall rows are written (and
 synced) just before it, so footfalls whose trial row never made it are
 orphans, which `drop_orphans` removes on restart: nothing is lost, repeated
-or duplicated.
+or duplicated. Neither file exists before its first row: a run that fails
+before any trial leaves no header-only table behind.
 """
 import contextlib
 import csv
@@ -162,14 +163,19 @@ class AppendOnlyCsv:
     _sync_directory(os.path.dirname(os.path.abspath(self.path)))
 
   def rows(self):
-    """Every row, as dicts of strings."""
+    """Every row, as dicts of strings (none if the file is not there yet)."""
+    if not os.path.exists(self.path):
+      return
     with open(self.path, newline="") as f:
       yield from csv.DictReader(f)
 
   def append(self, rows):
-    """Appends rows (dicts) as one write, then flushes them to disk."""
+    """Appends rows (dicts) as one write, then flushes them to disk; the
+    file, with its header, is made by the first."""
     if not rows:
       return
+    if not os.path.exists(self.path):
+      self.repair()
     data = "".join(self._line([_text(r[c]) for c in self.columns]) for r in rows).encode()
     fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
     try:
@@ -248,8 +254,9 @@ class Results:
     if not os.path.exists(self.footfalls.path) and os.path.isdir(packed):
       raise ValueError(f"{self.directory}: footfalls.csv is packed in {PACKED_FOOTFALLS}/; "
                        f"python -m protocols.pack --unpack {self.directory} first")
-    self.trials.repair()
-    self.footfalls.repair()
+    for table in (self.trials, self.footfalls):
+      if os.path.exists(table.path):  # made by the first row, not before (module)
+        table.repair()
     completed = set()
     for row in self.trials.rows():
       key = row_key(row)

@@ -55,6 +55,7 @@ import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 
 # pylint: disable=wrong-import-position
 from protocols import analyze, procedures, staircase, tables
+from protocols import styles as styles_lib
 from protocols import controllers as controllers_lib
 from protocols import run as run_lib
 # pylint: enable=wrong-import-position
@@ -249,12 +250,14 @@ def draw(path, rows, title=""):
   triangles at the limit tested, the rest (budget spent) as crosses on the
   x axis. Each member's name is under its samples."""
   figure, ax = plt.subplots(figsize=(7.5, 4.8))
-  for i, name in enumerate(dict.fromkeys(r["procedure"] for r in rows)):
-    colour = plt.cm.tab10(i % 10)
+  names = list(dict.fromkeys(r["procedure"] for r in rows))
+  styles = styles_lib.assign(names)  # one colour per obstacle, never two alike
+  for name in names:
+    colour = styles[name].colour
     mine = [r for r in rows if r["procedure"] == name]
     x = [r["samples"] for r in mine]
     y = [_plotted(r) for r in mine]
-    ax.plot(x, y, "-", color=colour, lw=1.2, alpha=0.6,
+    ax.plot(x, y, color=colour, linestyle=styles[name].linestyle, lw=1.2, alpha=0.6,
             label=name[:-len(staircase.SUFFIX)] if staircase.is_staircase(name) else name)
     for r, xi, yi in zip(mine, x, y):
       if r["status"] == "met":
@@ -268,17 +271,7 @@ def draw(path, rows, title=""):
                 mfc="none", mew=1.5)
       else:
         ax.plot(xi, 0.0, "x", color=colour, ms=7, mew=1.5)
-  names = {}  # samples -> the members there, once each
-  for r in rows:
-    here = names.setdefault(r["samples"], [])
-    if r["controller"] not in here:
-      here.append(r["controller"])
-  ax.set_xticks(sorted(names))
-  # A snapshot's name (controller@samples) repeats its tick's number; only
-  # the base and the shipped controller are named under theirs, so that
-  # close snapshots' labels do not run into each other.
-  ax.set_xticklabels([f"{s:,}\n" + "\n".join(n for n in names[s] if "@" not in n)
-                      for s in sorted(names)], fontsize=7)
+  _sample_ticks(ax, rows)
   ax.margins(x=0.12)
   ax.set_xlabel("training samples")
   ax.set_ylabel("67 % rule threshold (difficulty)")
@@ -290,6 +283,30 @@ def draw(path, rows, title=""):
   figure.tight_layout()
   figure.savefig(path, dpi=130)
   plt.close(figure)
+
+
+def _sample_ticks(ax, rows):
+  """A tick at each member's samples, with the base's and the shipped
+  controller's full names under theirs. A snapshot's name (controller@samples)
+  repeats its tick's number and is left out. Ticks closer than a label's
+  width are turned upright so that their numbers do not run into each other."""
+  members = {}  # samples -> the members there, once each
+  for r in rows:
+    here = members.setdefault(r["samples"], [])
+    if r["controller"] not in here:
+      here.append(r["controller"])
+  ticks = sorted(members)
+  if not ticks:
+    return
+  ax.set_xticks(ticks)
+  labels = ax.set_xticklabels([f"{s:,}\n" + "\n".join(n for n in members[s] if "@" not in n)
+                               for s in ticks], fontsize=7)
+  span = (ticks[-1] - ticks[0]) if len(ticks) > 1 else 0
+  crowded = span > 0 and min(b - a for a, b in zip(ticks, ticks[1:])) < 0.12 * span
+  if crowded:
+    for label in labels:
+      label.set_rotation(90)
+      label.set_verticalalignment("top")
 
 
 def _plotted(row):

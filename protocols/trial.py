@@ -108,10 +108,11 @@ def run_trial(scene, controller, spec, procedure, controller_name=""):
   ending = None
   # The judge ends a trial at the time limit; the bound is a safety net.
   max_steps = int(math.ceil(spec.time_limit / scene.control_timestep)) + 10
+  window = procedure.criteria.still_steps(scene.control_timestep)
   for _ in range(max_steps):
     timestep = scene.step(controller.act(timestep))
     samples.append(scene.sample())
-    state = _state(samples[-1])
+    state = _state(samples, window)
     ending = outcomes.judge(state, scene.apparatus, procedure.criteria, spec.time_limit)
     if ending is None and timestep.last():
       ending = outcomes.task_ending(state, scene.apparatus, timestep.discount)
@@ -122,9 +123,16 @@ def run_trial(scene, controller, spec, procedure, controller_name=""):
   return _measure(samples, ending, scene.apparatus, spec, procedure, controller_name, started)
 
 
-def _state(sample):
+def _state(samples, window):
+  """The judge's State after the last of `samples`; its advance is the
+  pelvis's forward travel over the last `window` control steps (the
+  stand-still rule's window), inf until the trial has run that long."""
+  sample = samples[-1]
+  advance = math.inf
+  if len(samples) > window:
+    advance = float(sample.pelvis[0] - samples[-1 - window].pelvis[0])
   return outcomes.State(sample.time, tuple(sample.pelvis), sample.pelvis_up_z,
-                        sample.support_height, sample.body_contact)
+                        sample.support_height, sample.body_contact, advance)
 
 
 def _measure(samples, ending, apparatus, spec, procedure, controller_name, started):

@@ -3,6 +3,7 @@ import csv
 import math
 import os
 
+import matplotlib.colors
 import pytest
 
 from protocols import analyze, controllers, procedures, run, staircase, tables
@@ -125,3 +126,140 @@ def test_cli_errors_are_clear(tmp_path, capsys):
   assert exit_info.value.code == 2 and "no trials.csv" in capsys.readouterr().err
   with pytest.raises(SystemExit):
     analyze.main([str(tmp_path), "--bootstrap", "0"])
+
+
+def test_a_note_says_each_sentence_once(tmp_path):
+  _write_trials(str(tmp_path / "trials.csv"), [
+      ("strong", "slope", {d / 10: (4, 4) for d in range(11)}),
+      ("none", "slope", {d / 10: (0, 4) for d in range(11)}),
+      ("two_levels", "slope", {0.0: (4, 4), 0.5: (1, 4)})])
+  _, _, table = analyze.analyse_directory(str(tmp_path), bootstrap=30)
+  for row in table:
+    sentences = [s for s in row["note"].split("; ") if s]
+    assert len(sentences) == len(set(sentences)), row["note"]
+
+
+def test_the_thresholds_plot_names_every_controller_in_full_in_its_own_colour(
+    tmp_path, monkeypatch):
+  # Eleven names that agree in their first 14 characters, as the study's do.
+  names = [f"visual_single_{i:02d}_controller" for i in range(11)]
+  falling = {d / 10: (max(0, 4 - d), 4) for d in range(11)}
+  _write_trials(str(tmp_path / "trials.csv"),
+                [(n, a, falling) for n in names for a in ("slope", "bridge")])
+  kept = []
+  monkeypatch.setattr(analyze.plt, "close", kept.append)
+  analyze.analyse_directory(str(tmp_path), bootstrap=5)
+  monkeypatch.undo()
+  (drawn,) = kept
+  titled = [ax for ax in drawn.axes if ax.get_title()]
+  assert [ax.get_title() for ax in titled] == ["slopes", "bridges"]  # the study's order
+  bottom_left = drawn.axes[len(titled)]
+  assert [t.get_text() for t in bottom_left.get_yticklabels()] == names
+  (legend,) = drawn.legends
+  assert [t.get_text() for t in legend.get_texts()] == names
+  for ax in titled:
+    fitted = [line for line in ax.get_lines() if len(line.get_xdata()) == 200]
+    assert len(fitted) == len(names)
+    assert len({matplotlib.colors.to_hex(line.get_color()) for line in fitted}) == len(names)
+  analyze.plt.close("all")
+
+
+def _write_outcomes(path, groups):
+  """A hand-made trials.csv: groups of (controller, {d: (successes, falls, refusals)})
+  on slopes (90 deg per unit of difficulty)."""
+  rows = []
+  for controller, table in groups:
+    for d, counts in table.items():
+      outcomes = [o for o, n in zip(("success", "fall", "refused"), counts) for _ in range(n)]
+      for t, outcome in enumerate(outcomes):
+        row = {c: "" for c in tables.TRIAL_COLUMNS}
+        row.update(procedure="slopes", apparatus="slope", levels=11, level_index=round(10 * d),
+                   difficulty=d, natural_value=90.0 * d, natural_unit="deg",
+                   controller=controller, trial_index=t, seed=0, footfall_count=0,
+                   control_steps=0, stumble_count=0, outcome=outcome)
+        rows.append(row)
+  with open(path, "w", newline="") as f:
+    writer = csv.DictWriter(f, tables.TRIAL_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+
+
+def _by(table, controller):
+  return {(analyze.response_of(r), r["method"], round(r["criterion"], 2)): r for r in table
+          if r["controller"] == controller}
+
+
+def test_go_no_go_is_fitted_beside_success_where_something_was_refused(tmp_path):
+  # Crosses up to d = 0.2, falls from 0.3 to 0.5, refuses from 0.6 on.
+  steps = {d / 10: (4, 0, 0) if d <= 2 else (0, 4, 0) if d <= 5 else (0, 0, 4)
+           for d in range(11)}
+  never = {d / 10: (4, 0, 0) if d <= 4 else (0, 4, 0) for d in range(11)}
+  _write_outcomes(str(tmp_path / "trials.csv"), [("steps", steps), ("never", never)])
+  _, _, table = analyze.analyse_directory(str(tmp_path), bootstrap=20)
+  by = _by(table, "steps")
+  assert [(analyze.response_of(r), r["method"]) for r in table if r["controller"] == "steps"] == [
+      ("success", "fit"), ("success", "fit"), ("success", "rule"),
+      ("go", "fit"), ("go", "fit"), ("go", "rule")]
+  success, go = by[("success", "fit", 0.5)], by[("go", "fit", 0.5)]
+  # Each a step: its 50 % point between the last level of one and the first of the other.
+  assert (success["difficulty_lo"], success["difficulty_hi"]) == (0.2, 0.3)
+  assert (go["difficulty_lo"], go["difficulty_hi"]) == (0.5, 0.6)
+  assert 0.5 < go["difficulty"] < 0.6 and go["natural_unit"] == "deg"
+  assert (go["trials"], go["successes"], success["successes"]) == (44, 24, 12)
+  assert (by[("go", "rule", 0.67)]["status"], by[("go", "rule", 0.67)]["difficulty"]) == (
+      "met", 0.5)
+  assert go["seed"] != success["seed"]  # a bootstrap stream of its own
+  # Nothing refused: the success rows alone, as before refusals existed.
+  assert {analyze.response_of(r) for r in table if r["controller"] == "never"} == {"success"}
+  rows = _read(str(tmp_path / "thresholds.csv"))
+  assert tuple(rows[0])[-1] == "response"
+  assert [r["response"] for r in rows].count("go") == 3
+
+
+def test_a_graded_go_function_is_recovered(tmp_path):
+  from scipy import stats  # pylint: disable=import-outside-toplevel
+  n, table = 200, {}
+  for i in range(11):
+    d = i / 10
+    go = round(n * stats.norm.sf((d - 0.45) / 0.1))
+    success = round(n * stats.norm.sf((d - 0.25) / 0.1))
+    table[d] = (success, go - success, n - go)
+  _write_outcomes(str(tmp_path / "trials.csv"), [("graded", table)])
+  _, _, rows = analyze.analyse_directory(str(tmp_path), bootstrap=20)
+  by = _by(rows, "graded")
+  go, success = by[("go", "fit", 0.5)], by[("success", "fit", 0.5)]
+  assert go["difficulty"] == pytest.approx(0.45, abs=0.01)
+  assert go["width"] == pytest.approx(0.1, abs=0.01) and go["lapse"] < 0.01
+  assert success["difficulty"] == pytest.approx(0.25, abs=0.01)
+  assert go["difficulty_lo"] < 0.45 < go["difficulty_hi"]
+
+
+def test_the_go_rates_are_drawn_where_something_was_refused(tmp_path, monkeypatch):
+  steps = {d / 10: (4, 0, 0) if d <= 2 else (0, 4, 0) if d <= 5 else (0, 0, 4)
+           for d in range(11)}
+  _write_outcomes(str(tmp_path / "trials.csv"), [("steps", steps)])
+  kept = []
+  monkeypatch.setattr(analyze.plt, "close", kept.append)
+  analyze.analyse_directory(str(tmp_path), bootstrap=5)
+  monkeypatch.undo()
+  top = kept[0].axes[0]
+  assert "go rate" in top.get_ylabel()
+  assert len([line for line in top.get_lines() if line.get_linestyle() == ":"
+              and len(line.get_xdata()) == 200]) == 1  # the go fit, dotted
+  analyze.plt.close("all")
+
+
+def test_a_file_without_the_response_column_is_all_success():
+  assert analyze.response_of({"method": "fit"}) == "success"
+  assert analyze.response_of({"response": ""}) == "success"
+  assert analyze.response_of({"response": "go"}) == "go"
+
+
+@pytest.mark.shipped
+def test_the_shipped_thresholds_predate_responses_and_read_as_success():
+  # study/thresholds.csv was written before the response column: every row is
+  # success against everything, and no study trial was refused.
+  root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+  rows = _read(os.path.join(root, "study", "thresholds.csv"))
+  assert rows and {analyze.response_of(r) for r in rows} == {"success"}
+  assert tuple(rows[0]) == analyze.COLUMNS[:-1]  # the columns keep their places

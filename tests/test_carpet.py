@@ -1,6 +1,8 @@
 """Gait carpets from footfalls.csv: which touchdowns, the outline, the picture."""
 import os
 
+import matplotlib.colors
+import numpy as np
 import pytest
 
 from protocols import carpet, controllers, procedures, run
@@ -98,3 +100,27 @@ def test_a_carpet_is_drawn_from_a_results_directory(tmp_path):
     carpet.main([out, "--procedure", "gaps", "--controller", "scripted:zero", "--level", "1",
                  "--out", one])
   assert exit_info.value.code == 2
+
+
+def _rgb(colour):
+  return np.array(matplotlib.colors.to_rgb(colour)) * 255
+
+
+def test_the_apparatus_lines_do_not_take_the_feet_colours(tmp_path, monkeypatch):
+  rows = _trial(0, (None, None))
+  kept = []
+  monkeypatch.setattr(carpet.plt, "close", kept.append)
+  carpet.draw(str(tmp_path / "c.png"), carpet.touchdowns(rows),
+              carpet.outline(rows, [{"natural_value": "0.5"}]))
+  monkeypatch.undo()
+  ax = kept[0].axes[0]
+  edges = {line.get_label(): line.get_color() for line in ax.get_lines()
+           if line.get_label() in ("near edge", "far edge")}
+  assert set(edges) == {"near edge", "far edge"}
+  colours = list(edges.values()) + list(carpet.FEET_COLOURS.values())
+  # Far apart in RGB (0-255), not only different strings: the red near edge
+  # (178, 34, 34) was 36 from the right foot's red.
+  for i, a in enumerate(colours):
+    for b in colours[i + 1:]:
+      assert np.linalg.norm(_rgb(a) - _rgb(b)) > 100, (a, b)
+  carpet.plt.close("all")

@@ -1,5 +1,6 @@
 """Checkpoints: round trip, atomic writes, clear errors, exact resume."""
 
+import json
 import os
 import zipfile
 
@@ -138,3 +139,44 @@ def test_resume_refuses_a_different_config(tmp_path):
                 show_progress=False, log=lambda _: None)
   with pytest.raises(FileExistsError, match='--resume'):
     run(tmp_path, 64, resume=False)
+
+
+def test_a_rerun_after_a_crash_before_the_first_checkpoint_repeats_no_rows(tmp_path):
+  # The crashed run: three iterations logged, no checkpoint, a save torn mid-write.
+  with open(tmp_path / 'metrics.csv', 'w') as f:
+    f.write(','.join(training.METRIC_FIELDS) + '\n')
+    f.writelines(f'{i},{64 * i}' + ',' * (len(training.METRIC_FIELDS) - 2) + '\n'
+                 for i in (1, 2, 3))
+  with open(tmp_path / 'episodes.jsonl', 'w') as f:
+    f.writelines(json.dumps({'iteration': i, 'samples': 64 * i}) + '\n' for i in (1, 2, 3))
+  (tmp_path / '.checkpoint.npz.abc123.tmp').write_bytes(b'torn')
+  (tmp_path / 'snapshots').mkdir()
+  (tmp_path / 'snapshots' / '.64.npz.def456.tmp').write_bytes(b'torn')
+  run(tmp_path, 2 * 64, resume=False)
+  rows = loggers.read_csv(str(tmp_path / 'metrics.csv'))
+  assert [r['iteration'] for r in rows] == ['1', '2']
+  assert rows[0]['episode_return']  # the new run's rows, in its own columns
+  if os.path.exists(tmp_path / 'episodes.jsonl'):
+    with open(tmp_path / 'episodes.jsonl') as f:
+      assert [json.loads(line)['iteration'] for line in f] in ([], [1, 2])
+  leftovers = [p for p in tmp_path.rglob('*.tmp')]
+  assert not leftovers, leftovers
+
+
+def test_truncating_metrics_is_atomic(tmp_path, monkeypatch):
+  path = str(tmp_path / 'metrics.csv')
+  with open(path, 'w') as f:
+    f.write('iteration,samples\n1,64\n2,128\n3,192\n')
+
+  def crash(*unused):
+    raise KeyboardInterrupt  # a kill between writing the new file and publishing it
+
+  monkeypatch.setattr(training.os, 'replace', crash)
+  with pytest.raises(KeyboardInterrupt):
+    training._truncate_metrics(path, 2)  # pylint: disable=protected-access
+  with open(path) as f:
+    assert f.read() == 'iteration,samples\n1,64\n2,128\n3,192\n'  # untouched
+  monkeypatch.undo()
+  training._truncate_metrics(path, 2)  # pylint: disable=protected-access
+  assert [r['iteration'] for r in loggers.read_csv(path)] == ['1', '2']
+  assert os.listdir(tmp_path) == ['metrics.csv']

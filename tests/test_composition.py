@@ -209,9 +209,53 @@ def test_an_outside_controller_plugs_in_by_its_entry(tmp_path, monkeypatch):
   composition.write_spec(directory, {'root': {
       'kind': 'python', 'entry': 'test_composition:make_outside', 'args': {'value': 2.0}}})
   np.testing.assert_array_equal(agents.load_controller(directory).act(None), np.full(10, 2.0))
-  with pytest.raises(ValueError, match='package.module:factory'):
+  with pytest.raises(ValueError, match='package.module:name'):
     agents.load_controller('python:test_composition')
   with pytest.raises(ValueError, match='no_such_module'):
     agents.load_controller('python:no_such_module:f')
   with pytest.raises(ValueError, match='has no reset'):
     agents.load_controller('python:collections:OrderedDict')
+
+
+def _residual_spec(directory, base):
+  """A residual's controller.json naming `base`, written by hand (write_spec
+  would checksum the base, which is what must detect the cycle)."""
+  os.makedirs(directory, exist_ok=True)
+  with open(os.path.join(directory, 'checkpoint.npz'), 'wb') as f:
+    f.write(b'not read before the cycle is found')
+  with open(composition.spec_path(directory), 'w') as f:
+    json.dump({'root': {'kind': 'residual', 'file': 'checkpoint.npz',
+                        'base': {'controller': base}}}, f)
+
+
+def test_a_cycle_of_base_controllers_is_named_as_a_cycle(tmp_path):
+  from protocols import controllers  # pylint: disable=import-outside-toplevel
+  itself = str(tmp_path / 'itself')
+  _residual_spec(itself, '.')
+  a, b = str(tmp_path / 'a'), str(tmp_path / 'b')
+  _residual_spec(a, '../b')
+  _residual_spec(b, '../a')
+  for directory in (itself, a, b):
+    for load in (agents.load_controller, composition.checksum, controllers.checksum,
+                 lambda d: controllers.resolve([d])):
+      with pytest.raises(checkpoint.CheckpointError, match='cycle') as error:
+        load(directory)
+      message = str(error.value)
+      assert len(message) < 600, message  # names the directories, not a runaway path
+  with pytest.raises(checkpoint.CheckpointError, match=r'cycle: .*a -> .*b -> .*a'):
+    composition.checksum(a)
+  # Writing a spec whose base leads back to it is refused the same way.
+  spec = {'root': {'kind': 'residual', 'file': 'checkpoint.npz', 'base': {'controller': '.'}}}
+  with pytest.raises(checkpoint.CheckpointError, match='cycle'):
+    composition.write_spec(itself, spec)
+
+
+def test_one_importer_names_what_it_could_not_import():
+  import os.path  # pylint: disable=import-outside-toplevel
+  assert agents.import_entry('os.path:join') is os.path.join
+  with pytest.raises(ValueError, match='a scene backend is named package.module:name'):
+    agents.import_entry('os.path', 'a scene backend')
+  with pytest.raises(ValueError, match="an outside controller 'os.path:nothing'"):
+    agents.import_entry('os.path:nothing', 'an outside controller')
+  with pytest.raises(ValueError, match='no_such_module'):
+    agents.import_entry('no_such_module:make')

@@ -69,3 +69,45 @@ def test_bad_specs_raise(tmp_path):
     controllers.resolve(["scripted:zero", "scripted:zero"])
   with pytest.raises(ValueError, match="none shipped"):
     controllers.resolve(None, default_dir=str(tmp_path))
+
+
+def test_scripted_stand_is_checksummed_with_the_network_it_runs(tmp_path, monkeypatch):
+  (ref,) = controllers.resolve(["scripted:stand"])
+  assert ref.name == ref.source == "scripted:stand"
+  standing = tmp_path / "blind" / "standing" / "checkpoint.npz"
+  standing.parent.mkdir(parents=True)
+  monkeypatch.setenv(controllers.CONTROLLERS_VARIABLE, str(tmp_path))
+  assert controllers.standing_network() == str(standing)
+  with pytest.raises(ValueError, match="not there"):
+    controllers.resolve(["scripted:stand"])
+  sums = []
+  for content in (b"one", b"two"):
+    standing.write_bytes(content)
+    sums.append(controllers.checksum("scripted:stand"))
+  assert len({ref.sha256, *sums}) == 3  # another network, another controller
+
+
+class _Flat:
+  """A stand-in network: records the observation it is shown."""
+
+  task_options = {}
+
+  def reset(self):
+    self.seen = []
+
+  def act(self, timestep):
+    self.seen.append(timestep.observation)
+    return np.ones(10)
+
+
+def test_scripted_stand_shows_its_network_a_zero_command():
+  import dm_env  # pylint: disable=import-outside-toplevel
+  network = _Flat()
+  stand = controllers.StandStill(network)
+  stand.reset()
+  observation = {"command": np.array([0.8, 0.0, 0.1]), "clock": np.ones(4)}
+  np.testing.assert_array_equal(stand.act(dm_env.restart(observation)), np.ones(10))
+  (seen,) = network.seen
+  np.testing.assert_array_equal(seen["command"], np.zeros(3))
+  np.testing.assert_array_equal(seen["clock"], np.ones(4))
+  assert observation["command"][0] == 0.8  # the task's own is left alone

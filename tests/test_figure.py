@@ -2,6 +2,7 @@
 import math
 import os
 
+import matplotlib.colors
 import numpy as np
 import pytest
 
@@ -69,3 +70,94 @@ def test_chosen_controllers_are_drawn_alone_under_their_own_name(tmp_path, monke
   assert exit_info.value.code == 2
   with pytest.raises(SystemExit):
     figure.main([out, "--name", "a/b"])
+
+
+def _fake_results(out, procedure, names, levels=2):
+  """A fake-world run of `names` (each the scripted stand-in) on one procedure."""
+  refs = [controllers.ControllerRef(n, "scripted:zero", f"{i:064x}") for i, n in enumerate(names)]
+  run.run([procedures.get(procedure, levels=levels, trials=1)], refs, out, 1,
+          "protocols.fake_world:make_scene", progress=False)
+
+
+def _drawn(monkeypatch, out, **kwargs):
+  """The matplotlib Figure that figure.draw built (kept open to look into)."""
+  kept = []
+  monkeypatch.setattr(figure.plt, "close", kept.append)
+  figure.draw(out, formats=("png",), **kwargs)
+  monkeypatch.undo()
+  return kept[0]
+
+
+def _curves(ax):
+  """The labelled curves of one panel (axhline and the like are unlabelled)."""
+  return [line for line in ax.get_lines() if not line.get_label().startswith("_")]
+
+
+def test_only_the_obstacles_that_were_run_get_columns(tmp_path, monkeypatch):
+  out = str(tmp_path)
+  _fake_results(out, "slopes", ["a"], levels=3)
+  drawn = _drawn(monkeypatch, out)
+  titles = [ax.get_title() for ax in drawn.axes if ax.get_title()]
+  assert titles == ["Slopes"]
+  assert not any(t.get_text() == "no trials" for ax in drawn.axes for t in ax.texts)
+  assert figure.columns([]) == list(figure.COLUMNS)  # nothing run: the whole layout
+  _fake_results(out, "bridges", ["a"])
+  assert [ax.get_title() for ax in _drawn(monkeypatch, out).axes if ax.get_title()] == [
+      "Slopes", "Bridges"]
+  figure.plt.close("all")
+
+
+def test_every_curve_has_a_colour_of_its_own_and_its_full_name(tmp_path, monkeypatch):
+  names = [f"a_rather_long_controller_name_{i:02d}" for i in range(11)]
+  out = str(tmp_path)
+  _fake_results(out, "bridges", names)
+  drawn = _drawn(monkeypatch, out)
+  panels = [ax for ax in drawn.axes if _curves(ax)]
+  assert len(panels) == len(figure.ROWS)
+  for ax in panels:
+    colours = [matplotlib.colors.to_hex(line.get_color()) for line in _curves(ax)]
+    assert [line.get_label() for line in _curves(ax)] == names
+    assert len(set(colours)) == len(names)
+    assert not ax.collections  # 11 bands would hide each other: lines alone
+  (legend,) = drawn.legends
+  assert [t.get_text() for t in legend.get_texts()] == names
+  figure.plt.close("all")
+
+
+def test_bands_are_drawn_for_a_few_curves(tmp_path, monkeypatch):
+  out = str(tmp_path)
+  _fake_results(out, "bridges", ["one", "two"])
+  drawn = _drawn(monkeypatch, out)
+  first = drawn.axes[0]
+  assert len(_curves(first)) == 2 and len(first.collections) == 2
+  # Each band in its curve's colour.
+  assert {matplotlib.colors.to_hex(c.get_facecolor()[0], keep_alpha=False)
+          for c in first.collections} == {
+              matplotlib.colors.to_hex(line.get_color()) for line in _curves(first)}
+  figure.plt.close("all")
+
+
+def test_refusal_rate_curve_and_its_wilson_band():
+  rows = [_row("a", 0.5, "refused")] * 3 + [_row("a", 0.5, "fall"), _row("a", 0.0, "success")]
+  d, value, lo, hi = figure.curves(rows, "refused", np.random.default_rng(0))["a"]
+  np.testing.assert_allclose(d, [0.0, 0.5])
+  np.testing.assert_allclose(value, [0.0, 0.75])
+  assert lo[1] < 0.75 < hi[1]
+
+
+def test_a_refusal_rate_row_is_drawn_only_where_something_was_refused(tmp_path, monkeypatch):
+  assert figure.figure_rows([_row("a", 0.0, "fall")]) == list(figure.ROWS)
+  assert [m for m, _ in figure.figure_rows([_row("a", 0.0, "refused")])] == [
+      "success", "refused", "speed_on_obstacle", "approach_speed", "last_step_placement"]
+  out = str(tmp_path)
+  gaps = procedures.get("gaps", levels=3, trials=2)
+  # The stand-in walks across (d = 0) and stops before what it would fall into.
+  for name, backend in (("walks", "make_scene"), ("cautious", "make_cautious_scene")):
+    ref = controllers.ControllerRef(name, "scripted:zero", name * 8)
+    run.run([gaps], [ref], out, 1, f"protocols.fake_world:{backend}", progress=False)
+  drawn = _drawn(monkeypatch, out)
+  labels = [ax.get_ylabel() for ax in drawn.axes if ax.get_ylabel()]
+  assert labels[:2] == ["success rate", "refusal rate"]
+  refusals = {line.get_label(): line.get_ydata().tolist() for line in _curves(drawn.axes[1])}
+  assert refusals == {"walks": [0.0, 0.0, 0.0], "cautious": [0.0, 1.0, 1.0]}
+  figure.plt.close("all")

@@ -1,9 +1,11 @@
 """The manifest: contents, merging across runs, refusing mixed results."""
+import dataclasses
 import json
+import os
 
 import pytest
 
-from protocols import controllers, manifest, procedures
+from protocols import controllers, manifest, outcomes, procedures
 
 ZERO = controllers.resolve(["scripted:zero"])
 
@@ -41,3 +43,31 @@ def test_a_changed_controller_or_procedure_is_refused(tmp_path):
       **dict(procedures.get("gaps").__dict__, time_limit=3.0))
   with pytest.raises(ValueError, match="differs"):
     manifest.update(path, manifest.build([other], ZERO, "b"))
+
+
+def test_an_entry_written_before_the_refusal_criteria_merges_and_gains_them(tmp_path):
+  path = str(tmp_path / "manifest.json")
+  manifest.update(path, manifest.build([procedures.get("gaps")], ZERO, "b"))
+  with open(path) as f:
+    old = json.load(f)
+  for name in outcomes.ADDED_CRITERIA:  # as the study's entries were written
+    del old["procedures"]["gaps@11"]["criteria"][name]
+  with open(path, "w") as f:
+    json.dump(old, f)
+  merged = manifest.update(path, manifest.build([procedures.get("gaps")], ZERO, "b"))
+  assert merged["procedures"]["gaps@11"]["criteria"]["still_time"] == 2.0
+  # Other refusal criteria than the defaults are another procedure.
+  other = dataclasses.replace(procedures.get("gaps"),
+                              criteria=outcomes.Criteria(still_time=5.0))
+  with pytest.raises(ValueError, match="differs"):
+    manifest.update(path, manifest.build([other], ZERO, "b"))
+
+
+@pytest.mark.shipped
+def test_the_study_manifest_still_takes_this_codes_procedures():
+  # study/ was written before refusals: a run adding rows to it must merge.
+  root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+  study = manifest.read(os.path.join(root, "study", "manifest.json"))
+  now = [procedures.get(name, "study") for name in procedures.NAMES]
+  merged = manifest.merge(study, manifest.build(now, ZERO, "b"), with_rows=set())
+  assert merged["procedures"]["gaps@21"]["criteria"]["still_speed"] == 0.1

@@ -1,7 +1,9 @@
 """Mirror maps are a symmetry of the physics."""
 import numpy as np
+import pytest
 
 import cassie_suite
+from agents import mirror as mirror_lib
 from cassie_suite.walkers import mirror
 
 
@@ -53,5 +55,37 @@ def test_task_mirror_maps_cover_the_observation():
   flat = np.concatenate(list(ts.observation.values()))
   maps = env.task.mirror_maps()
   assert len(maps.obs_perm) == flat.size == 46
-  np.testing.assert_allclose(flat[maps.obs_perm][maps.obs_perm] * maps.obs_sign[maps.obs_perm] * maps.obs_sign, flat)
+  mirror = lambda x: mirror_lib.mirror_observation(mirror_lib.as_mirror_maps(maps), x)
+  np.testing.assert_allclose(mirror(mirror(flat)), flat, atol=1e-6)  # an involution
   assert sorted(maps.act_perm) == list(range(10))
+
+
+def test_mirrored_gait_and_phase_offset_are_what_the_mirrored_clock_shows():
+  """Mirroring swaps the legs, so the right leg's shift s_R = 0.5 + phi
+  becomes 1 - s_R = 0.5 - phi, with the left leg still the reference: the
+  mirrored gait must be one a real episode shows (s_L = 0), and the mirrored
+  phase-offset action is -phi (issue 29: the old map fed s_L = 0.5 and kept
+  the sign of phi)."""
+  env = cassie_suite.load("visual_single_slopes", seed=0)
+  ts = env.reset()
+  ts = env.step(np.r_[np.zeros(10), 0.0, 0.1])
+  maps = mirror_lib.as_mirror_maps(env.task.mirror_maps())
+  flat = np.concatenate([np.asarray(v, float).ravel() for v in ts.observation.values()])
+  gait = slice(38, 42)
+  np.testing.assert_allclose(flat[gait], [0.5, 0.5, 0.0, 0.6])
+  mirrored = mirror_lib.mirror_observation(maps, flat)
+  np.testing.assert_allclose(mirrored[gait], [0.5, 0.5, 0.0, 0.4], atol=1e-6)
+  # The mirrored clock is the clock of legs with those shifts: left leg at
+  # the old right leg's phase, right leg half a cycle minus phi behind... the
+  # same actual leg phases, swapped.
+  clock = env.task.clock
+  left, right = clock.leg_phases()
+  angle = 2 * np.pi * np.array([right, left])
+  np.testing.assert_allclose(mirrored[42:46], [np.sin(angle[0]), np.cos(angle[0]),
+                                               np.sin(angle[1]), np.cos(angle[1])], atol=1e-6)
+  assert (right - left) % 1.0 == pytest.approx(0.6)
+  assert (left - right) % 1.0 == pytest.approx(mirrored[41])  # the mirrored s_R
+  # The phase-offset action flips sign; the clock speed keeps it.
+  action = np.r_[np.zeros(10), 0.3, 0.1]
+  mirrored_action = action[maps.act_perm] * maps.act_sign
+  np.testing.assert_allclose(mirrored_action[10:], [0.3, -0.1])

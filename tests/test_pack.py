@@ -39,9 +39,10 @@ def test_pack_writes_one_reproducible_part_per_controller_and_unpack_restores_ro
   pack.pack(out)
   assert _bytes(os.path.join(parts, "zero.csv.gz")) == first  # no time, no name inside
 
-  # A fresh checkout has the parts only: unpacking gives every row back.
+  # A fresh checkout has trials.csv and the parts: unpacking gives every row back.
   clone = str(tmp_path / "clone")
   shutil.copytree(parts, os.path.join(clone, "footfalls"))
+  shutil.copy(os.path.join(out, "trials.csv"), clone)
   assert pack.unpack(clone) == len(rows)
   with open(os.path.join(clone, "footfalls.csv"), newline="") as f:
     restored = list(csv.DictReader(f))
@@ -103,3 +104,46 @@ def test_a_run_into_a_packed_directory_waits_for_unpack_and_pack_refuses_a_parti
   with pytest.raises(ValueError, match="does not match trials.csv"):
     pack.pack(out)
   assert {name: _bytes(os.path.join(out, "footfalls", name)) for name in parts} == parts
+
+
+def _packed_clone(tmp_path):
+  """A fresh checkout of a packed directory: trials.csv and the parts, no footfalls.csv."""
+  out = str(tmp_path / "results")
+  _results(out)
+  pack.pack(out)
+  clone = str(tmp_path / "clone")
+  shutil.copytree(os.path.join(out, "footfalls"), os.path.join(clone, "footfalls"))
+  shutil.copy(os.path.join(out, "trials.csv"), clone)
+  return clone
+
+
+def _unpack_fails(clone, capsys, message):
+  with pytest.raises(SystemExit) as exit_info:
+    pack.main([clone, "--unpack"])
+  assert exit_info.value.code == 2
+  err = capsys.readouterr().err
+  assert message in err and "Traceback" not in err, err
+  assert sorted(os.listdir(clone)) == ["footfalls", "trials.csv"]  # nothing written
+
+
+def test_a_truncated_or_bit_flipped_part_is_a_clear_error_and_nothing_is_written(
+    tmp_path, capsys):
+  clone = _packed_clone(tmp_path)
+  part = os.path.join(clone, "footfalls", "zero.csv.gz")
+  good = _bytes(part)
+  with open(part, "wb") as f:
+    f.write(good[:len(good) // 2])
+  _unpack_fails(clone, capsys, "zero.csv.gz is damaged")
+  flipped = bytearray(good)
+  flipped[len(good) // 2] ^= 0x10
+  with open(part, "wb") as f:
+    f.write(bytes(flipped))
+  _unpack_fails(clone, capsys, "zero.csv.gz is damaged")
+
+
+def test_unpack_with_a_part_missing_is_refused_against_trials_csv(tmp_path, capsys):
+  clone = _packed_clone(tmp_path)
+  os.remove(os.path.join(clone, "footfalls", "lab_other.csv.gz"))
+  _unpack_fails(clone, capsys, "lab:other")
+  with pytest.raises(ValueError, match="does not match trials.csv"):
+    pack.unpack(clone)

@@ -53,12 +53,17 @@ def test_feed_forward_policy_of_the_same_size_cannot_recall():
 def test_first_minibatch_sees_ratio_one_and_kl_stop_skips_the_rest():
   config = toy_envs.tiny_config(num_epochs=1, num_minibatches=1)
   _, results = toy_envs.train_iterations(toy_envs.PointMass, config, 1)
-  assert results[0]['approx_kl'] == pytest.approx(0.0, abs=1e-7)
+  # Measured before its own step, the one minibatch sees the old policy; the
+  # reported KL is that of the step taken.
+  assert results[0]['minibatch_kl'] == pytest.approx(0.0, abs=1e-7)
+  assert results[0]['approx_kl'] > 1e-7
   assert results[0]['clip_fraction'] == 0.0
 
   config = toy_envs.tiny_config(num_epochs=3, num_minibatches=2, target_kl=1e-9)
   _, results = toy_envs.train_iterations(toy_envs.PointMass, config, 1)
-  assert 1 <= results[0]['updates_applied'] < 6
+  # The second minibatch finds the first step past the target and undoes it.
+  assert results[0]['updates_applied'] == 0
+  assert results[0]['approx_kl'] == pytest.approx(0.0, abs=1e-9)
   assert results[0]['early_stopped'] == 1.0
 
 

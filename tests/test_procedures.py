@@ -72,3 +72,21 @@ def test_seeds_are_stable_across_processes_and_hash_seeds():
     out = subprocess.run([sys.executable, "-c", GOLDEN], env=env, capture_output=True,
                          text=True, check=True)
     assert int(out.stdout) == here
+
+
+def test_a_replication_seed_draws_other_trials_and_zero_is_the_studys():
+  slopes = procedures.PROCEDURES["slopes"]
+  # Pinned: the default's seeds are the ones every committed result was written with.
+  assert slopes.trial_seed(3, 4) == 281650628
+  assert procedures.get("gaps").trial_seed(0, 0) == 4158531937
+  assert dataclasses.replace(slopes, replication_seed=0) == slopes
+  default = {slopes.trial_seed(l, t) for l in range(101) for t in range(50)}
+  for seed in (1, 2):
+    replication = dataclasses.replace(slopes, replication_seed=seed)
+    drawn = {replication.trial_seed(l, t) for l in range(101) for t in range(50)}
+    assert len(drawn) == 5050 and not drawn & default
+    assert replication.trial(3, 4).seed == replication.trial_seed(3, 4)
+    assert replication.as_dict()["replication_seed"] == seed
+  assert "replication_seed" not in slopes.as_dict()  # the manifest entry as before
+  with pytest.raises(ValueError, match="replication seed"):
+    dataclasses.replace(slopes, replication_seed=-1)

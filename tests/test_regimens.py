@@ -94,7 +94,7 @@ def test_height_map_mirror_flips_across():
   maps = env.task.mirror_maps()
   hm = np.arange(600).reshape(20, 30)
   flat_obs = np.r_[np.zeros(46), hm.ravel()]
-  mirrored = flat_obs[maps.obs_perm] * maps.obs_sign
+  mirrored = flat_obs[maps.obs_perm] * maps.obs_sign + maps.obs_offset
   np.testing.assert_array_equal(mirrored[46:].reshape(20, 30), hm[::-1])
 
 

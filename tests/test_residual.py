@@ -144,9 +144,9 @@ def test_acting_adds_the_blind_controller_and_resets_its_state(blind_path):
   """The batched acting step, as in rollouts: N environments, auto-resets."""
   envs = vector_env.InProcessEnvironments(SHORT_VISUAL, [3, 4])
   frozen, params, step, state, normalizer = batched_acting_step(blind_path)
-  # The residual starts at zero: the composition starts as the blind one.
-  for leaf in jax.tree.leaves(params['actor']['mean']):
-    np.testing.assert_array_equal(leaf, 0.0)
+  # With a zero residual head the composition acts exactly as the blind one
+  # (a fresh residual's head is small, not zero: tests/test_ppo_update.py).
+  params['actor']['mean'] = jax.tree.map(jnp.zeros_like, params['actor']['mean'])
   controllers = [agents.load_controller(blind_path) for _ in range(2)]
   timestep = envs.reset([3, 4])
   firsts = 0
@@ -314,6 +314,7 @@ def test_the_acting_step_offsets_the_blind_controllers_command(blind_path):
   frozen, params, step, state, normalizer = batched_acting_step(blind_path, offset)
   assert frozen.residual_action_size == 13 and frozen.command_index == 35
   # The residual's mean: only the offset output, at 0.3.
+  params['actor']['mean']['w'] = jnp.zeros_like(params['actor']['mean']['w'])
   params['actor']['mean']['b'] = params['actor']['mean']['b'].at[-1].set(0.3)
   shifted = [agents.load_controller(blind_path) for _ in range(2)]
   plain = [agents.load_controller(blind_path) for _ in range(2)]
@@ -380,7 +381,7 @@ def test_a_command_offset_is_kept_on_resume_and_needs_a_base(blind_path, offset_
                    200, command_offset=residual.CommandOffset())
   with pytest.raises(SystemExit):
     train.main(['--task', 'visual_standard', '--samples', '10', '--workdir', offset_run + '_x',
-                '--command-offset', '0.5', '--no-progress'])
+                '--blind', 'none', '--command-offset', '0.5', '--no-progress'])
   assert '--command-offset goes with --blind' in capsys.readouterr().err
   with pytest.raises(SystemExit):
     train.main(['--task', 'visual_standard', '--samples', '10', '--workdir', offset_run,

@@ -144,7 +144,7 @@ def test_a_worker_builds_each_scene_with_its_controllers_task_options(monkeypatc
     calls.append((task_name, options))
     return fake_world.make_scene(procedure, level_index)
 
-  monkeypatch.setattr(run, "_import", lambda backend: recording_scene)
+  monkeypatch.setattr(run.agents, "import_entry", lambda backend, *what: recording_scene)
   refs = {"zero": controllers.ZeroController(), "seeing": _SeeingController()}
   monkeypatch.setattr(run.controllers_lib, "load", lambda ref: refs[ref.name])
   worker = run._Worker("unused")  # pylint: disable=protected-access
@@ -189,3 +189,147 @@ def test_the_lock_dies_with_its_holder(tmp_path):
     holder.wait()
   with tables.exclusive(out):  # kill -9 released it
     pass
+
+
+# --- Faults: bad --out, empty --controllers, a broken controller mended. -------------
+
+def _fails_cleanly(capsys, argv, message):
+  """run.main exits 2 with `message` on stderr, and no traceback."""
+  with pytest.raises(SystemExit) as exit_info:
+    run.main(argv)
+  assert exit_info.value.code == 2
+  err = capsys.readouterr().err
+  assert message in err and "Traceback" not in err, err
+  return err
+
+
+def test_an_out_that_cannot_be_a_directory_is_a_clear_error(tmp_path, capsys):
+  plain_file = tmp_path / "F"
+  plain_file.write_text("x\n")
+  base = ["gaps", "--controllers", "scripted:zero", "--backend", FAKE, "--levels", "1",
+          "--trials", "1", "--no-figure", "--quiet", "--out"]
+  _fails_cleanly(capsys, base + [str(plain_file)], "is a file, not a directory")
+  assert plain_file.read_text() == "x\n"
+  for unwritable in ("/proc/cassie-suite-results", "/sys/cassie-suite-results"):
+    err = _fails_cleanly(capsys, base + [unwritable], unwritable)
+    assert err.startswith("protocols.run: ")
+    assert not os.path.exists(unwritable)
+
+
+def test_empty_controllers_are_an_error_not_every_controller(tmp_path, capsys, monkeypatch):
+  (tmp_path / "shipped").mkdir()  # were "" every controller, it would be none of these
+  monkeypatch.setenv(controllers.CONTROLLERS_VARIABLE, str(tmp_path / "shipped"))
+  base = ["gaps", "--backend", FAKE, "--out", str(tmp_path / "out"), "--quiet", "--no-figure"]
+  _fails_cleanly(capsys, base + ["--controllers", ""], "--controllers is empty")
+  _fails_cleanly(capsys, base + ["--controllers", "scripted:zero,"], "empty")
+  assert not os.path.exists(tmp_path / "out")  # refused: nothing written
+
+
+def _outside_controller(directory, action_size):
+  """A controller directory whose build fails while action_size is negative."""
+  from agents import composition  # pylint: disable=import-outside-toplevel
+  os.makedirs(directory, exist_ok=True)
+  composition.write_spec(directory, {"root": {
+      "kind": "python", "entry": "protocols.controllers:ZeroController",
+      "args": {"action_size": action_size}}})
+  return directory
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_run_that_failed_on_a_broken_controller_does_not_block_the_mended_one(
+    tmp_path, capsys, workers):
+  broken = _outside_controller(str(tmp_path / "controllers" / "broken"), -1)
+  out = str(tmp_path / "out")
+  argv = ["gaps", "--controllers", broken, "--backend", FAKE, "--levels", "2", "--trials",
+          "1", "--workers", str(workers), "--out", out, "--quiet", "--no-figure"]
+  _fails_cleanly(capsys, argv, "negative")
+  assert not os.path.exists(out)  # nothing left behind: no manifest, no header-only tables
+  # Beside a good controller: the good one's rows stay, the broken one leaves no checksum.
+  _fails_cleanly(capsys, argv[:2] + [f"scripted:zero,{broken}"] + argv[3:], "negative")
+  trials_csv = os.path.join(out, "trials.csv")  # zero's rows, if any came before the failure
+  assert {r["controller"] for r in (_rows(trials_csv) if os.path.exists(trials_csv) else [])
+          } <= {"scripted:zero"}
+  _outside_controller(broken, 10)  # mended: another checksum
+  assert run.main(argv[:2] + [f"scripted:zero,{broken}"] + argv[3:]) == 0
+  rows = _rows(os.path.join(out, "trials.csv"))
+  assert sorted((r["controller"], r["level_index"]) for r in rows) == [
+      ("broken", "0"), ("broken", "1"), ("scripted:zero", "0"), ("scripted:zero", "1")]
+
+
+def test_a_manifest_entry_without_rows_does_not_refuse_a_changed_controller(tmp_path):
+  # A directory written before the fix: a checksum recorded, no row of it.
+  out = str(tmp_path)
+  gaps = procedures.get("gaps", levels=1, trials=1)
+  stale = controllers.ControllerRef("scripted:zero", "scripted:zero", "0" * 64)
+  from protocols import manifest  # pylint: disable=import-outside-toplevel
+  manifest.update(os.path.join(out, "manifest.json"), manifest.build([gaps], [stale], FAKE))
+  assert len(run.run([gaps], ZERO, out, workers=1, backend=FAKE, progress=False)) == 1
+  changed = [controllers.ControllerRef("scripted:zero", "scripted:zero", "1" * 64)]
+  with pytest.raises(ValueError, match="has changed"):  # now it has rows
+    run.run([gaps], changed, out, workers=1, backend=FAKE, progress=False)
+
+
+# --- Replication seeds. -----------------------------------------------------------------
+
+def _seeded(out, seed):
+  argv = ["gaps", "--controllers", "scripted:zero", "--backend", FAKE, "--levels", "3",
+          "--trials", "2", "--workers", "1", "--out", out, "--quiet", "--no-figure"]
+  return run.main(argv + (["--seed", str(seed)] if seed is not None else []))
+
+
+def test_a_replication_seed_gives_fresh_trials_recorded_and_never_mixed(tmp_path, capsys):
+  import json  # pylint: disable=import-outside-toplevel
+  from protocols import replay  # pylint: disable=import-outside-toplevel
+  default, again, replication = (str(tmp_path / n) for n in ("default", "zero", "one"))
+  assert _seeded(default, None) == 0 and _seeded(again, 0) == 0 and _seeded(replication, 1) == 0
+  seeds = lambda d: [r["seed"] for r in _rows(os.path.join(d, "trials.csv"))]
+  assert seeds(again) == seeds(default)  # --seed 0 is the default: the study's seeds
+  gaps = procedures.get("gaps", levels=3, trials=2)
+  assert seeds(default) == [str(gaps.trial(l, t).seed) for l in range(3) for t in range(2)]
+  assert len(set(seeds(replication))) == 6 and not set(seeds(replication)) & set(seeds(default))
+  with open(os.path.join(replication, "manifest.json")) as f:
+    written = json.load(f)
+  assert written["seed"] == 1 and written["runs"][-1]["seed"] == 1
+  # Another seed into the same directory is refused, before anything is written.
+  before = open(os.path.join(replication, "trials.csv")).read()
+  with pytest.raises(SystemExit) as exit_info:
+    _seeded(replication, 2)
+  assert exit_info.value.code == 2 and "--seed" in capsys.readouterr().err
+  with pytest.raises(SystemExit):
+    _seeded(default, 1)
+  assert open(os.path.join(replication, "trials.csv")).read() == before
+  with pytest.raises(SystemExit):
+    run.main(["gaps", "--seed", "-1"])
+  # A seed-1 trial replays exactly, seed included.
+  results = replay.Results(replication)
+  rows = replay.select(results.trials, "gaps", "scripted:zero")
+  assert [r.differences for r in replay.replay(results, rows)] == [()] * 6
+
+
+# --- The main job's controllers. --------------------------------------------------------
+
+def test_the_main_job_tests_the_studys_comparison_for_its_obstacle(tmp_path, monkeypatch):
+  from agents import composition  # pylint: disable=import-outside-toplevel
+  names = ["blind", "framework_blind", "visual_multi", "visual_single_gaps",
+           "visual_single_slopes", "visual_standard"]
+  for name in names:
+    directory = tmp_path / name
+    directory.mkdir()
+    (directory / "params.npz").write_bytes(name.encode())
+    composition.write_spec(str(directory), {"root": {"kind": "network", "file": "params.npz"}})
+  monkeypatch.setenv(controllers.CONTROLLERS_VARIABLE, str(tmp_path))
+  assert [r.name for r in run.controller_refs(None, ["slopes"])] == [
+      "framework_blind", "visual_single_slopes", "visual_multi"]
+  assert [r.name for r in run.controller_refs("all", ["slopes"])] == names
+  with pytest.raises(ValueError, match="visual_single_dropoffs"):  # not shipped here
+    run.controller_refs(None, list(procedures.NAMES))
+  monkeypatch.delenv(controllers.CONTROLLERS_VARIABLE)
+  # The checkout's own: the study's three for slopes; all four obstacles' for 'all'.
+  assert [r.name for r in run.controller_refs(None, ["slopes"])] == [
+      "framework_blind", "visual_single_slopes", "visual_multi"]
+  assert [r.name for r in run.controller_refs(None, list(procedures.NAMES))] == [
+      "framework_blind", "visual_single_slopes", "visual_single_dropoffs",
+      "visual_single_gaps", "visual_single_bridges", "visual_multi"]
+  shipped = sorted(d for d in os.listdir(os.path.join(ROOT, "controllers"))
+                   if os.path.isfile(os.path.join(ROOT, "controllers", d, "controller.json")))
+  assert [r.name for r in run.controller_refs("all", ["slopes"])] == shipped

@@ -154,7 +154,7 @@ def test_an_interrupted_staircase_resumes_without_repeating_trials(tmp_path, mon
 
   out = str(tmp_path / "out")
   with monkeypatch.context() as patch:
-    patch.setattr(run, "_import", lambda backend: interrupting_scene)
+    patch.setattr(run.agents, "import_entry", lambda backend, *what: interrupting_scene)
     with pytest.raises(_Interrupted):
       staircase.run([stair], ZERO, out, backend="interrupting", progress=False)
   first = _rows(os.path.join(out, "trials.csv"))

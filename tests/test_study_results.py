@@ -64,3 +64,20 @@ def test_footfall_parts_hold_each_trials_footfalls_and_no_others():
   assert not orphans, f"footfalls of trials not in trials.csv, e.g. {orphans[0]}"
   assert not wrong, (f"{len(wrong)} trials' footfalls differ from footfall_count, e.g. "
                      f"{wrong[0]}: python -m protocols.pack study")
+
+
+def test_the_study_trials_have_the_default_seeds():
+  # A replication seed (protocols.run --seed N) must leave the default, 0, the study's.
+  from protocols import replay  # pylint: disable=import-outside-toplevel
+  entries = _manifest()["procedures"]
+  assert _manifest().get("seed", 0) == 0
+  with open(os.path.join(STUDY, "trials.csv"), newline="") as f:
+    rows = list(csv.DictReader(f))
+  built = {key: replay.procedure_from_manifest(entry) for key, entry in entries.items()}
+  seeds = {}
+  for row in rows:
+    procedure = built[f"{row['procedure']}@{row['levels']}"]
+    key = (procedure.name, int(row["level_index"]), int(row["trial_index"]))
+    if key not in seeds:
+      seeds[key] = procedure.trial_seed(key[1], key[2])
+    assert int(row["seed"]) == seeds[key], row

@@ -10,10 +10,14 @@ import pytest
 
 import agents
 from agents import checkpoint
+from agents import composition
 from agents import loggers
 from agents import train
+from agents import training
 
 cassie_suite = pytest.importorskip('cassie_suite')
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 TINY = ['--set', 'hidden_sizes=16', '--set', 'critic_hidden_sizes=16',
         '--set', 'num_envs=2', '--set', 'rollout_length=64',
@@ -48,6 +52,12 @@ def test_bad_arguments_give_clear_messages(capsys, tmp_path):
   fails_with(capsys, ['--task', 'blind'] + base + ['--resume', '--env', 'assistance=1.0'],
              'start a new stage')
   fails_with(capsys, ['--task', 'blind', '--workdir', workdir], '--samples')
+  # Broken JSON is said to be broken JSON, naming the key; nothing is written.
+  fails_with(capsys, ['--task', 'blind'] + base + ['--env', 'command_ranges={"modes": {"walk": 1}'],
+             '--env command_ranges: the value did not parse as JSON')
+  fails_with(capsys, ['--task', 'blind'] + base + ['--env', 'command=[0.8, 0'],
+             '--env command: the value did not parse as JSON')
+  assert not os.path.exists(workdir)
 
 
 def test_overrides_are_typed():
@@ -219,3 +229,50 @@ def test_init_from_starts_a_curriculum_stage(tmp_path, capsys):
                             '--init-from', first,
                             '--set', 'hidden_sizes=32']) == 2
   assert 'does not fit' in capsys.readouterr().err
+
+
+# A visual task on flat ground, 10-step episodes: the base is what is tested.
+SHORT_VISUAL = ['--env', 'terrain=flat', '--env', 'time_limit=0.2', '--num-workers', '0',
+                '--eval-episodes', '0', '--no-progress', '--samples', '128'] + TINY
+
+
+def test_a_visual_task_trains_a_residual_on_the_studys_base_by_default(
+    tmp_path, capsys, monkeypatch):
+  monkeypatch.chdir(REPO)
+  monkeypatch.delenv(train.CONTROLLERS_VARIABLE, raising=False)
+  help_text = ' '.join(train.make_parser().format_help().split())
+  assert 'controllers/framework_blind' in help_text and "'none'" in help_text
+  # As the README types it, no --blind: a residual on controllers/framework_blind.
+  residual_run = str(tmp_path / 'residual')
+  assert train.main(['--task', 'visual_combined', '--workdir', residual_run] + SHORT_VISUAL) == 0
+  assert ('visual_combined: a residual on controllers/framework_blind, the study\'s base'
+          in capsys.readouterr().out)
+  metadata = checkpoint.read_metadata(os.path.join(residual_run, agents.CHECKPOINT_NAME))
+  assert metadata['blind'] == {'path': os.path.join('controllers', 'framework_blind'),
+                               'sha256': composition.checksum('controllers/framework_blind')}
+  assert agents.load_controller(residual_run).describe()['kind'] == 'residual'
+  # A resumed residual keeps its base: --blind none cannot take it away.
+  fails_with(capsys, ['--task', 'visual_combined', '--workdir', residual_run, '--resume',
+                      '--blind', 'none', '--samples', '256'], 'a resumed run keeps its base')
+
+  # What the command line hands training, without training.
+  runs = []
+  monkeypatch.setattr(training, 'train', lambda *args, **kwargs: runs.append(kwargs))
+  def base_of(argv):
+    assert train.main(['--task', 'visual_combined', '--workdir', str(tmp_path / 'y')]
+                      + argv + SHORT_VISUAL) == 0
+    return runs.pop()['blind']
+  # --blind none: a visual policy from scratch, no base.
+  assert base_of(['--blind', 'none']) is None
+  assert base_of(['--blind', 'controllers/framework_blind']) == 'controllers/framework_blind'
+  # A stage sits on its source's base, or on none.
+  assert base_of(['--init-from', residual_run]) == os.path.join('controllers', 'framework_blind')
+  assert train.default_base('visual_combined', {'config': {}}, 'scratch.npz') is None
+  assert train.default_base('blind') is None
+  # Where the study's base is not to be found, the message says what to do.
+  monkeypatch.setenv(train.CONTROLLERS_VARIABLE, str(tmp_path / 'nothing'))
+  assert train.main(['--task', 'visual_combined', '--workdir', str(tmp_path / 'x')]
+                    + SHORT_VISUAL) == 2
+  error = capsys.readouterr().err
+  assert 'framework_blind' in error and '--blind none' in error
+  assert not os.path.exists(str(tmp_path / 'x')) and not runs

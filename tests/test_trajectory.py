@@ -140,3 +140,33 @@ def test_bad_input_is_refused_clearly(tmp_path, shipped, capsys):
     trajectory.members_of(str(tmp_path / "nowhere"))
   with pytest.raises(SystemExit):
     trajectory.main([shipped, "--procedures", "stairs"])
+
+
+def _plot_row(controller, samples, procedure, difficulty):
+  return dict(controller=controller, samples=samples, procedure=procedure, status="met",
+              difficulty=difficulty, difficulty_lo=difficulty,
+              difficulty_hi=difficulty + 0.02, natural_value=90 * difficulty,
+              natural_unit="deg")
+
+
+def test_the_plot_names_base_and_final_in_full_and_keeps_close_ticks_apart(
+    tmp_path, monkeypatch):
+  samples = [0, 100, 200, 300, 5000]  # three snapshots close together
+  members = ["framework_blind", "run@100", "run@200", "run@300", "a_long_shipped_name"]
+  procedures_drawn = ["slopes_staircase", "dropoffs_staircase", "gaps_staircase",
+                      "bridges_staircase"]
+  rows = [_plot_row(m, s, p, 0.2 + 0.1 * j) for j, p in enumerate(procedures_drawn)
+          for m, s in zip(members, samples)]
+  kept = []
+  monkeypatch.setattr(trajectory.plt, "close", kept.append)
+  trajectory.draw(str(tmp_path / "t.png"), rows)
+  monkeypatch.undo()
+  ax = kept[0].axes[0]
+  labels = ax.get_xticklabels()
+  assert [t.get_text() for t in labels] == [
+      "0\nframework_blind", "100\n", "200\n", "300\n", "5,000\na_long_shipped_name"]
+  assert all(t.get_rotation() == 90 for t in labels)
+  curves = [line for line in ax.get_lines() if not line.get_label().startswith("_")]
+  assert [line.get_label() for line in curves] == ["slopes", "dropoffs", "gaps", "bridges"]
+  assert len({line.get_color() for line in curves}) == 4
+  trajectory.plt.close("all")

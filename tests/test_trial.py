@@ -41,14 +41,32 @@ def _spec(procedure, **changes):
   return dataclasses.replace(procedure.trial(0, 0), **changes)
 
 
-def test_a_standing_robot_times_out_at_the_time_limit():
+def test_a_standing_robot_short_of_the_edge_at_the_time_limit_is_refused():
   procedure = procedures.get("gaps", levels=1, trials=1)
   result = trial.run_trial(StandingScene(), controllers.ZeroController(),
                            _spec(procedure, time_limit=1.0), procedure, "zero")
-  assert (result.ending.outcome, result.ending.reason) == ("timeout", "time_limit")
+  # 1 s is shorter than the stand-still window: it ends at the limit.
+  assert (result.ending.outcome, result.ending.reason) == ("refused", "no_arrival")
   assert result.control_steps == 50
   assert [f.initial for f in result.footfalls] == [True, True]
   assert math.isnan(result.measures["speed_on_obstacle"])
+
+
+def test_a_robot_standing_still_before_the_edge_is_refused_after_the_window():
+  procedure = procedures.get("gaps", levels=1, trials=1)
+  result = trial.run_trial(StandingScene(), controllers.ZeroController(),
+                           _spec(procedure, time_limit=15.0), procedure, "zero")
+  assert (result.ending.outcome, result.ending.reason) == ("refused", "stopped_before_edge")
+  assert result.ending.time == procedure.criteria.still_time == 2.0
+  assert result.control_steps == 100
+
+
+def test_the_judge_sees_the_pelvis_advance_over_the_window():
+  feet = np.zeros((2, 3))
+  samples = [trial.Sample(trial.control_time(i, 0.02), np.array([0.05 * i, 0.0, 0.9]), 1.0,
+                          0.0, np.zeros(2), feet, np.zeros(2)) for i in range(6)]
+  assert trial._state(samples[:3], 3).advance == math.inf  # too young
+  assert trial._state(samples, 3).advance == pytest.approx(0.15)
 
 
 def test_the_environment_ending_first_is_recorded():
@@ -118,6 +136,27 @@ def test_a_world_scene_runs_the_task_with_the_controllers_interface_options():
   plain.begin(procedure.trial(0, 0))
   assert "walker/heading_frame_velocity" in seeing.env.reset().observation
   assert "walker/heading_frame_velocity" not in plain.env.reset().observation
+
+
+@pytest.mark.shipped
+def test_a_controller_that_stands_still_in_the_world_is_refused_not_fallen():
+  """scripted:stand (the shipped standing skill) before a gap: it stays up
+  and in place, so the trial ends 'refused' once the stand-still window has passed."""
+  procedure = dataclasses.replace(procedures.get("gaps", levels=1, trials=1), time_limit=3.0)
+  pytest.importorskip("cassie_suite")
+  (ref,) = controllers.resolve(["scripted:stand"])
+  stand = controllers.load(ref)
+  scene = trial.make_world_scene(procedure, 0, controllers.task_name(stand),
+                                 controllers.task_options(stand))
+  result = trial.run_trial(scene, stand, procedure.trial(0, 0), procedure, ref.name)
+  ending = result.ending
+  assert (ending.outcome, ending.reason, ending.surface) == (
+      "refused", "stopped_before_edge", "approach")
+  assert ending.time == procedure.criteria.still_time
+  assert ending.z - scene.apparatus.approach_height > 0.8  # standing, not sagging
+  spec = procedure.trial(0, 0)
+  assert abs(ending.x - (scene.apparatus.near_edge_x - spec.start_distance)) < 0.05
+  assert all(f.initial for f in result.footfalls)  # no step taken
 
 
 def test_times_are_control_steps_times_the_timestep():

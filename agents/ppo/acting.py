@@ -80,7 +80,7 @@ def make_policy_step(networks: networks_lib.PPONetworks,
     new_state = {'actor': actor_state, 'critic': critic_state}
     if 'mirror' in state:
       mirrored = normalization.normalize(
-          observation[..., mirror_maps.obs_perm] * mirror_maps.obs_sign,
+          mirror_lib.mirror_observation(mirror_maps, observation),
           normalizer, config.observation_clip)[None]
       _, _, new_state['mirror'] = networks.actor_apply(
           params['actor'], mirrored, first, state['mirror'])

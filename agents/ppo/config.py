@@ -26,6 +26,13 @@ class PPOConfig:
       framework's choice); True learns a state-independent log-std.
     init_std: the (initial) standard deviation of every action dimension, in
       radians of PD target.
+    std_scales: per-action multipliers of `init_std` (empty: all 1). The
+      visual clock actions are set afresh every step, so noise on the phase
+      offset shifts the right leg's clock by that much each step; a scale
+      below 1 there keeps the exploration on the joints from jolting it.
+    residual_init_std: std of a residual actor's output-layer weights at
+      initialisation (0: exactly zero, so the composition starts as its
+      base exactly but the layers below get no gradient at first).
     min_log_std: lower clamp of a learned log-std.
     max_log_std: upper clamp of a learned log-std.
     normalize_observations: standardise inputs with running statistics
@@ -68,8 +75,15 @@ class PPOConfig:
     mirror_cost: weight of the mirror-symmetry loss 4 * mean (mu(s) -
       M_a mu(M_s s))^2; used only when the environment has mirror maps.
     max_grad_norm: each network's gradient is clipped to this global norm.
-    target_kl: skip the rest of an iteration's minibatches once the mean
-      KL(old || new) of a minibatch exceeds this; None disables.
+    target_kl: a trust region: once the KL(old || new) measured on a fresh
+      minibatch exceeds this, the step that crossed it is undone and the
+      rest of the iteration is skipped; None disables.
+    adaptive_kl: target of an adaptive actor learning rate (None: fixed).
+      After each iteration the rate is divided by 1.5 if the iteration's KL
+      (over the whole rollout) exceeded twice the target, and multiplied by
+      1.5 if it stayed under half of it, within [1e-5, 1e-2] (the
+      massively-parallel legged-locomotion recipe). The rate is saved with
+      the learner, so a resumed run goes on with it.
     normalize_advantages: standardise advantages over the whole rollout.
     value_scale: the critic's head predicts value / value_scale. A fresh
       critic's outputs start near 0 and Adam moves them by about the
@@ -86,6 +100,8 @@ class PPOConfig:
   critic_hidden_sizes: tuple[int, ...] = (64, 64)
   learn_std: bool = False
   init_std: float = 0.13
+  std_scales: tuple[float, ...] = ()
+  residual_init_std: float = 1e-3
   min_log_std: float = -3.0
   max_log_std: float = 0.5
   normalize_observations: bool = True
@@ -107,6 +123,7 @@ class PPOConfig:
   mirror_cost: float = 1.0
   max_grad_norm: float = 0.05
   target_kl: Optional[float] = 0.02
+  adaptive_kl: Optional[float] = None
   normalize_advantages: bool = True
   value_scale: float = 1.0
   critic_warmup_iterations: int = 0
@@ -145,6 +162,12 @@ class PPOConfig:
       raise ValueError('discount and gae_lambda must lie in [0, 1]')
     if self.init_std <= 0:
       raise ValueError(f'init_std must be > 0, got {self.init_std}')
+    if any(not scale > 0 for scale in self.std_scales):
+      raise ValueError(f'std_scales must all be > 0, got {self.std_scales}')
+    if self.residual_init_std < 0:
+      raise ValueError(f'residual_init_std must be >= 0, got {self.residual_init_std}')
+    if self.adaptive_kl is not None and not self.adaptive_kl > 0:
+      raise ValueError(f'adaptive_kl must be > 0 or None, got {self.adaptive_kl}')
     if not self.value_scale > 0:
       raise ValueError(f'value_scale must be > 0, got {self.value_scale}')
     if self.critic_warmup_iterations < 0:
@@ -165,4 +188,6 @@ class PPOConfig:
     for name in ('hidden_sizes', 'critic_hidden_sizes'):
       if name in values:
         values[name] = tuple(int(v) for v in values[name])
+    if 'std_scales' in values:
+      values['std_scales'] = tuple(float(v) for v in values['std_scales'])
     return cls(**values)

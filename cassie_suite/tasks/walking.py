@@ -11,19 +11,19 @@ from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_env import specs
 
-from cassie_suite.arenas import base as arena_base
 from cassie_suite.arenas import height_map as height_map_lib
 from cassie_suite.tasks import assistance as assistance_lib
 from cassie_suite.tasks import clock as clock_lib
 from cassie_suite.tasks import commands as commands_lib
+from cassie_suite.tasks import options as options_lib
 from cassie_suite.tasks import rewards
 from cassie_suite.tasks import termination
 from cassie_suite.walkers import cassie as cassie_lib
 from cassie_suite.walkers import mirror
 
-CONTROL_TIMESTEP = 0.02    # 50 Hz policy
+CONTROL_TIMESTEP = options_lib.CONTROL_TIMESTEP    # 50 Hz policy
 PHYSICS_TIMESTEP = 0.0005  # 2 kHz PD and physics: 40 sub-steps per control step
-TRAINING_EPISODE_STEPS = 300
+TRAINING_EPISODE_STEPS = options_lib.TRAINING_EPISODE_STEPS
 # Visual actions (indices 10, 11) are offsets from the nominal clock:
 # clock speed 1 + a in [0.5, 1.5] x nominal; right-leg phase offset a in
 # [-0.25, 0.25] cycles. A zero residual leaves the blind clock unchanged.
@@ -37,171 +37,60 @@ FORCE_TRANSITION, HEIGHT_TRANSITION = 0.2, 0.7
 SWING_LOAD_GRACE_STEPS = 25
 
 
-def check_max_swing_force(force):
-  """`force` if it is None or a positive number of newtons, else ValueError."""
-  if force is not None and (isinstance(force, bool) or not isinstance(force, (int, float))
-                            or not np.isfinite(force) or force <= 0):
-    raise ValueError(f"max_swing_force must be a positive number of newtons or None, got {force!r}")
-  return force
-
-
-def check_velocity_window(seconds):
-  """`seconds` if None or a number >= one control step, else ValueError."""
-  if seconds is not None and (isinstance(seconds, bool) or not isinstance(seconds, (int, float))
-                              or not np.isfinite(seconds) or seconds < CONTROL_TIMESTEP):
-    raise ValueError(f"velocity_window must be None or seconds >= {CONTROL_TIMESTEP}, "
-                     f"got {seconds!r}")
-  return None if seconds is None else float(seconds)
-
-
-def _check_flag(value, name):
-  if not isinstance(value, (bool, np.bool_)):
-    raise ValueError(f"{name} must be true or false, got {value!r}")
-  return bool(value)
-
-
-def check_stand_gait(stand_gait):
-  return _check_flag(stand_gait, "stand_gait")
-
-
-def check_observe_velocity(observe_velocity):
-  return _check_flag(observe_velocity, "observe_velocity")
-
-
-def check_approach(approach):
-  """None, or {"distance": [lo, hi], "lateral": [lo, hi]} with lo <= hi,
-  distances >= 0.3 m and sideways offsets within 1 m; else ValueError."""
-  if approach is None:
-    return None
-  try:
-    spec = {k: tuple(float(v) for v in approach[k]) for k in ("distance", "lateral")}
-    unknown = set(approach) - set(spec)
-  except (KeyError, TypeError, ValueError):
-    spec, unknown = None, set()
-  if (spec is None or unknown or any(len(v) != 2 or v[0] > v[1] for v in spec.values())
-      or spec["distance"][0] < 0.3 or max(abs(v) for v in spec["lateral"]) > 1.0):
-    raise ValueError('approach must be {"distance": [lo, hi], "lateral": [lo, hi]} (m, lo <= hi, '
-                     f'distances >= 0.3, |lateral| <= 1), got {approach!r}')
-  return spec
-
-
-def _difficulty_sampler(difficulty):
-  """A number, a (low, high) uniform range, or a callable(random_state)."""
-  if callable(difficulty):
-    return difficulty
-  if isinstance(difficulty, (tuple, list)):
-    low, high = (arena_base.check_difficulty(d) for d in difficulty)
-    if low > high:
-      raise ValueError(f"difficulty range must be (low, high) with low <= high, got {difficulty!r}")
-    return lambda random_state: random_state.uniform(low, high)
-  d = arena_base.check_difficulty(difficulty)
-  return lambda random_state: d
-
-
 class Walking(composer.Task):
   """Cassie walks on an arena, following (vx, vy, turn) commands."""
 
-  def __init__(self, walker, arena, command=None, time_limit_steps=TRAINING_EPISODE_STEPS,
-               difficulty=0.0, visual_actions=False, start=None,
-               command_ranges=commands_lib.CommandRanges(), min_reward=None,
-               height_map=False, max_swing_force=None, assistance=None, deadbands=None,
-               reward_kernels=None, velocity_window=None, stand_gait=False,
-               observe_velocity=False, approach=None, slow_down_free=False):
+  def __init__(self, walker, arena, options=None, **fields):
     """Args:
       walker: a `Cassie`.
       arena: a `TerrainArena`.
-      command: fixed (vx, vy, turn), or None to draw commands in modes.
-      time_limit_steps: control steps before truncation (discount 1).
-      difficulty: the arena's difficulty: a number, a (low, high) range, or a
-        callable(random_state) drawn at every reset.
-      visual_actions: if True the action has 12 values: the 10 PD target
-        offsets, the clock speed offset and the phase offset.
-      start: callable(random_state, arena) -> (x, y, yaw) of the start pose;
-        default: the origin, facing +x where the terrain is laid out along
-        +x (all but flat ground), else a random heading.
-      command_ranges: `CommandRanges` for drawn commands.
-      min_reward: if set, a step reward below it ends the episode as a fall
-        (the public framework used 0.4); None follows the study's criteria.
-      height_map: if True the observation ends with the 20 x 30 ground-truth
-        height map ahead of the robot (`arenas/height_map.py`), relative to
-        the pelvis height.
-      max_swing_force: if set (N), a foot carrying more than this while its
-        clock says it is fully in swing ends the episode as a fall
-        ("swing_load"; checked after the first `SWING_LOAD_GRACE_STEPS`
-        steps): a training curriculum that rules out standing still
-        on a running clock. None (the default) follows the study.
-      assistance: None (the default, the study), or a fading virtual torque
-        that holds the pelvis upright in training (`tasks/assistance.py`): a
-        strength, or {"strength": s, "fade_steps": n}.
-      deadbands: None (the framework's reward dead bands), or a
-        `rewards.Deadbands` or dict {"velocity": m/s, "orientation":
-        quaternion distance}: errors below them cost nothing. Narrower
-        bands are a training choice that makes small heading errors count.
-      reward_kernels: None (the framework's weights and scales), or
-        {term: {"weight": w, "scale": s}} changing some terms
-        (`rewards.with_kernels`), a training choice.
-      velocity_window: None (the framework: the velocity terms see the
-        pelvis velocity of each step), or seconds: they see its exponential
-        moving average with this time constant (from rest at the episode's
-        start). The pelvis sways sideways within every step; averaged over
-        about a clock cycle (0.7 s) what is left is the drift.
-      stand_gait: False (the framework: the clock runs the walking gait
-        whatever the command, so a zero command asks for stepping in
-        place), or True: while the command is all zero the clock runs the
-        standing gait (swing ratios 0, both feet in stance), so the clock
-        reward asks the robot to stand still, and the gait observation
-        tells the policy so. Part of the controller's interface: a
-        controller trained with it is evaluated with it.
-      observe_velocity: False (the framework: no pelvis velocity in the
-        observation, the policy infers it), or True: the observation gains
-        `walker/heading_frame_velocity` after the robot state, the pelvis
-        velocity in the commanded heading's frame, as the real robot's
-        state estimator gives it. Part of the controller's interface.
-      approach: None (the default: a test apparatus' episodes start at the
-        origin, 3.5 m before the near edge), or {"distance": [lo, hi],
-        "lateral": [lo, hi]}: they start a uniform distance (m) before the
-        near edge and a uniform sideways offset (m) from the centre line,
-        facing the apparatus. A training choice: the obstacle enters the
-        height map only in the last 1.5 m of the approach.
-      slow_down_free: False (the study), or True: the forward-velocity term
-        costs nothing between 0 and the commanded speed (heading frame), so
-        slowing down before an obstacle is not punished; above the command
-        or backwards it costs as usual (`rewards.x_velocity`).
+      options: a `WalkingOptions` (the study's task if None); or its fields
+        as keyword arguments instead.
     """
+    if options is None:
+      options = options_lib.WalkingOptions(**fields)
+    elif fields:
+      raise TypeError("give a WalkingOptions or its fields, not both")
+    self._options = options
     self._walker = walker
     self._arena = arena
     self._arena.add_free_entity(walker)
-    self._commands = commands_lib.CommandSampler(command_ranges, fixed=command)
+    self._commands = commands_lib.CommandSampler(options.command_ranges, fixed=options.command)
     self._clock = clock_lib.Clock()
-    self._time_limit_steps = int(time_limit_steps)
-    if self._time_limit_steps <= 0:
-      raise ValueError(f"time limit must be positive, got {time_limit_steps} steps")
-    self._difficulty = _difficulty_sampler(difficulty)
-    self._visual_actions = bool(visual_actions)
-    self._start = start
-    self._approach = check_approach(approach)
-    self._min_reward = min_reward
-    self._max_swing_force = check_max_swing_force(max_swing_force)
-    self._assistance = assistance_lib.Assistance.from_spec(assistance)
-    self._deadbands = rewards.Deadbands.from_dict(deadbands)
-    self._reward_terms = rewards.with_kernels(reward_kernels)
-    self._velocity_window = check_velocity_window(velocity_window)
-    self._stand_gait = check_stand_gait(stand_gait)
-    self._slow_down_free = _check_flag(slow_down_free, "slow_down_free")
+    self._time_limit_steps = int(options.time_limit_steps)
+    self._difficulty = options_lib.difficulty_sampler(options.difficulty)
+    self._visual_actions = options.visual_actions
+    self._start = options.start
+    self._approach = options.approach
+    self._min_reward = options.min_reward
+    self._max_swing_force = options.max_swing_force
+    self._assistance = assistance_lib.Assistance.from_spec(options.assistance)
+    self._deadbands = rewards.Deadbands.from_dict(options.deadbands)
+    self._reward_terms = rewards.with_kernels(options.reward_kernels)
+    self._velocity_window = options.velocity_window
+    self._stand_gait = options.stand_gait
+    self._slow_down_free = options.slow_down_free
     self.set_timesteps(control_timestep=CONTROL_TIMESTEP, physics_timestep=PHYSICS_TIMESTEP)
+    self._enable_observables(options)
+    self._reset_episode_state()
 
-    walker.observables.robot_state.enabled = True
-    walker.observables.heading_frame_velocity.enabled = check_observe_velocity(observe_velocity)
+  def _enable_observables(self, options):
+    self._walker.observables.robot_state.enabled = True
+    self._walker.observables.heading_frame_velocity.enabled = options.observe_velocity
     self._task_observables = collections.OrderedDict([
         ("command", observable.Generic(lambda physics: self._commands.command.copy())),
         ("gait", observable.Generic(lambda physics: self._clock.gait_observation())),
         ("clock", observable.Generic(lambda physics: self._clock.observation())),
     ])
-    if height_map:
+    if options.height_map:
       self._task_observables["height_map"] = observable.Generic(self._height_map)
     for obs in self._task_observables.values():
       obs.enabled = True
-    self._reset_episode_state()
+
+  @property
+  def options(self):
+    """The task's `WalkingOptions`."""
+    return self._options
 
   def _reset_episode_state(self):
     self._step_count = 0
@@ -304,19 +193,30 @@ class Walking(composer.Task):
         "walker/robot_state": mirror.robot_state_mirror(),
         "walker/heading_frame_velocity": mirror.velocity_mirror(),
         "command": ([0, 1, 2], [1, -1, -1]),
-        # gait: [r_L, r_R, s_L, s_R]; clock: [sin L, cos L, sin R, cos R].
-        "gait": ([1, 0, 3, 2], [1, 1, 1, 1]),
+        # gait: [r_L, r_R, s_L, s_R], where the left leg is the clock's
+        # reference (s_L = 0) and s_R = 0.5 + phase offset. Mirrored, the
+        # right leg becomes the reference, so the new right shift is
+        # s_L - s_R = 1 - s_R (mod 1): the ratios swap, s_L stays 0, and s_R
+        # maps to 1 - s_R (an affine term, `gait_offset` below). Swapping the
+        # shifts as well would feed s_L = 0.5, a value no episode shows.
+        "gait": ([1, 0, 2, 3], [1, 1, 1, -1]),
+        # clock: [sin L, cos L, sin R, cos R] of each leg's actual phase.
         "clock": ([2, 3, 0, 1], [1, 1, 1, 1]),
     }
     across, along = height_map_lib.SHAPE  # axis 0 runs right to left: flip it
     parts["height_map"] = (np.arange(across * along).reshape(across, along)[::-1].ravel(),
                            np.ones(across * along))
-    obs_perm, obs_sign = mirror.concatenate([parts[n] for n, _ in self.observation_layout()])
+    layout = self.observation_layout()
+    obs_perm, obs_sign = mirror.concatenate([parts[n] for n, _ in layout])
+    gait_offset = {"gait": np.array([0.0, 0.0, 0.0, 1.0])}
+    obs_offset = np.concatenate([gait_offset.get(n, np.zeros(size)) for n, size in layout])
     act = [mirror.action_mirror()]
     if self._visual_actions:
-      act.append(([0, 1], [1, 1]))  # clock speed stays; the offset is a shift of the right leg
+      # Clock speed stays. The phase offset phi sets s_R = 0.5 + phi; by the
+      # gait map above the mirrored offset is 1 - s_R - 0.5 = -phi.
+      act.append(([0, 1], [1, -1]))
     act_perm, act_sign = mirror.concatenate(act)
-    return MirrorMaps(obs_perm, obs_sign, act_perm, act_sign)
+    return MirrorMaps(obs_perm, obs_sign, act_perm, act_sign, obs_offset)
 
   def action_spec(self, physics):
     n = 12 if self._visual_actions else 10
@@ -474,4 +374,6 @@ class Walking(composer.Task):
     self._fallen, self.end_reason = True, "diverged"
 
 
-MirrorMaps = collections.namedtuple("MirrorMaps", ["obs_perm", "obs_sign", "act_perm", "act_sign"])
+# The mirrored flat observation is obs[obs_perm] * obs_sign + obs_offset.
+MirrorMaps = collections.namedtuple("MirrorMaps", ["obs_perm", "obs_sign", "act_perm", "act_sign",
+                                                   "obs_offset"])

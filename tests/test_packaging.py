@@ -1,0 +1,62 @@
+"""setup.py asks for ranges; constraints.txt pins what CI tests, inside them."""
+
+import os
+import re
+import runpy
+
+import pytest
+import setuptools
+
+requirements = pytest.importorskip('packaging.requirements')
+utils = pytest.importorskip('packaging.utils')
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def setup_arguments(monkeypatch):
+  captured = {}
+  monkeypatch.setattr(setuptools, 'setup', lambda **kwargs: captured.update(kwargs))
+  monkeypatch.chdir(REPO)
+  runpy.run_path(os.path.join(REPO, 'setup.py'))
+  return captured
+
+
+def constraints():
+  pins = {}
+  with open(os.path.join(REPO, 'constraints.txt')) as f:
+    for line in f:
+      line = line.split('#', 1)[0].strip()
+      if line:
+        name, sep, version = line.partition('==')
+        assert sep and version, f'constraints.txt: not an exact pin: {line!r}'
+        pins[utils.canonicalize_name(name)] = version
+  return pins
+
+
+def test_requirements_are_ranges_and_ci_pins_each_inside_its_range(monkeypatch):
+  arguments = setup_arguments(monkeypatch)
+  listed = list(arguments['install_requires'])
+  for extra in arguments['extras_require'].values():
+    listed += extra
+  assert {'test', 'ray', 'gym', 'import', 'video'} <= set(arguments['extras_require'])
+  pins = constraints()
+  for text in listed:
+    requirement = requirements.Requirement(text)
+    operators = {spec.operator for spec in requirement.specifier}
+    assert operators == {'>=', '<'}, f'{text}: expected a range >=LOW,<HIGH'
+    pinned = pins.get(utils.canonicalize_name(requirement.name))
+    assert pinned is not None, f'{requirement.name} is not pinned in constraints.txt'
+    assert requirement.specifier.contains(pinned, prereleases=True), (
+        f'constraints.txt pins {requirement.name}=={pinned}, outside {text}')
+
+
+def test_the_readme_and_ci_install_through_the_constraints():
+  with open(os.path.join(REPO, 'README.md')) as f:
+    readme = f.read()
+  with open(os.path.join(REPO, '.ci', 'run')) as f:
+    ci = f.read()
+  installs = re.findall(r'^\s*python3 -m venv .*$', readme, flags=re.M)
+  assert len(installs) == 2  # the main job, the tests
+  for line in installs:
+    assert 'pip install -c constraints.txt -e ' in line, line
+  assert 'pip install -c constraints.txt -e ".[test]" && python -m pytest -q tests' in ci

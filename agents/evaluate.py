@@ -75,7 +75,7 @@ def run_episode(controller, command, seconds, seed):
   cycles = seconds_run / clock_lib.NOMINAL_CYCLE_TIME
   return {
       "seed": seed, "command": list(command), "steps": steps,
-      "fell": task.end_reason not in ("time_limit", None),
+      "fell": task.end_reason not in ("time_limit", "crossed", None),
       "end_reason": task.end_reason,
       "forward_speed": float(velocities[:, 0].mean()),
       "lateral_speed": float(velocities[:, 1].mean()),

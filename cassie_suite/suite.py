@@ -23,7 +23,7 @@ ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 # Overrides handed to `walking.Walking` as they are (defaults: Walking's).
 _TASK_OPTIONS = ("min_reward", "start", "max_swing_force", "assistance", "deadbands",
                  "reward_kernels", "velocity_window", "stand_gait", "observe_velocity",
-                 "approach", "slow_down_free")
+                 "approach", "slow_down_free", "end_after_crossing")
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty",
               "command_ranges") + _TASK_OPTIONS
 # Task options that change what a controller is told (its observation), not

@@ -94,7 +94,8 @@ class Procedure:
 
   def trial_seed(self, level_index, trial_index):
     """The trial's seed, a uint32 (what np.random.RandomState accepts)."""
-    entropy = [_word(self.name), _word(self.apparatus), self.num_levels, level_index, trial_index]
+    entropy = [stable_word(self.name), stable_word(self.apparatus), self.num_levels,
+               level_index, trial_index]
     # No spawn key at 0: the seeds every earlier result was written with.
     spawn_key = (self.replication_seed,) if self.replication_seed else ()
     sequence = np.random.SeedSequence(entropy, spawn_key=spawn_key)
@@ -137,9 +138,6 @@ def stable_word(text, bits=64):
   return int.from_bytes(hashlib.sha256(text.encode()).digest()[:bits // 8], "little")
 
 
-_word = stable_word
-
-
 PROCEDURES = {name: Procedure(name, APPARATUS[name]) for name in NAMES}
 
 
@@ -155,3 +153,20 @@ def get(name, size=DEFAULT_SIZE, levels=None, trials=None):
     raise ValueError(f"unknown size {size!r}; choose from {tuple(SIZES)}")
   num_levels, per_level = SIZES[size]
   return PROCEDURES[name].resized(levels or num_levels, trials or per_level)
+
+
+def adaptive(procedure_class, name, suffix, levels, trials, **design):
+  """The study's procedure `name` run by an adaptive design: a
+  `procedure_class` (a Procedure subclass with the design's own fields in
+  `design`) named `name + suffix`, on `levels` grid levels with a budget of
+  `trials` trials.
+
+  Raises:
+    ValueError: for an unknown name.
+  """
+  if name not in PROCEDURES:
+    raise ValueError(f"unknown procedure {name!r}; choose from {NAMES}")
+  base = PROCEDURES[name]
+  fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
+  fields.update(name=name + suffix, num_levels=levels, trials_per_level=trials)
+  return procedure_class(**fields, **design)

@@ -159,13 +159,8 @@ def procedure(name, levels=None, trials=None, domain=Domain()):
   Raises:
     ValueError: for an unknown name or fewer than 2 levels.
   """
-  if name not in procedures.NAMES:
-    raise ValueError(f"unknown procedure {name!r}; choose from {procedures.NAMES}")
-  base = procedures.PROCEDURES[name]
-  fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
-  fields.update(name=name + SUFFIX, num_levels=levels or GRID_LEVELS,
-                trials_per_level=trials or DEFAULT_BUDGET)
-  return QuestProcedure(domain=domain, **fields)
+  return procedures.adaptive(QuestProcedure, name, SUFFIX, levels or GRID_LEVELS,
+                             trials or DEFAULT_BUDGET, domain=domain)
 
 
 def is_quest(procedure_name):

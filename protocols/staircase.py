@@ -119,13 +119,8 @@ def procedure(name, levels=None, trials=None, rules=Rules()):
   Raises:
     ValueError: for an unknown name, or steps the grid cannot hold.
   """
-  if name not in procedures.NAMES:
-    raise ValueError(f"unknown procedure {name!r}; choose from {procedures.NAMES}")
-  base = procedures.PROCEDURES[name]
-  fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
-  fields.update(name=name + SUFFIX, num_levels=levels or GRID_LEVELS,
-                trials_per_level=trials or DEFAULT_BUDGET)
-  return StaircaseProcedure(rules=rules, **fields)
+  return procedures.adaptive(StaircaseProcedure, name, SUFFIX, levels or GRID_LEVELS,
+                             trials or DEFAULT_BUDGET, rules=rules)
 
 
 def is_staircase(procedure_name):

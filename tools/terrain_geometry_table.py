@@ -4,7 +4,7 @@
 
 Each apparatus is compiled once, regenerated at every difficulty and
 measured with MuJoCo ray casts (cassie_suite/arenas/measure.py). The output
-is a Markdown table, pasted into BUILD_NOTES.md ("Terrains"): one row per
+is a Markdown table, pasted into docs/design_history.md ("Terrain geometry, measured"): one row per
 quantity (--long: one row per figure, with its error). Exits 1 if any figure
 misses its map by more than 1 cm or 0.5 deg.
 """

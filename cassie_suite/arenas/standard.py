@@ -6,7 +6,7 @@ start, from x = 2 m (the start at x = 0 and the first 2 m stay flat) to
 x = 14 m (a 6 s episode at 1.5 m/s covers 9 m); hills are in hills.py. A
 new layout is drawn from the episode's `random_state` on every
 `regenerate`; difficulty d in [0, 1] scales heights linearly, with the
-ranges and reasons in BUILD_NOTES.md ("Terrains").
+ranges and reasons in docs/design_history.md ("Terrain geometry, measured").
 """
 import numpy as np
 

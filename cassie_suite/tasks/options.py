@@ -12,6 +12,7 @@ import numpy as np
 from cassie_suite.arenas import base as arena_base
 from cassie_suite.tasks import assistance as assistance_lib
 from cassie_suite.tasks import commands as commands_lib
+from cassie_suite.tasks import curriculum as curriculum_lib
 from cassie_suite.tasks import rewards
 
 CONTROL_TIMESTEP = 0.02    # 50 Hz policy
@@ -58,6 +59,14 @@ def check_approach(approach):
   return spec
 
 
+def check_end_after_crossing(seconds):
+  """`seconds` if None or a number >= 0, else ValueError."""
+  if seconds is not None and (isinstance(seconds, bool) or not isinstance(seconds, (int, float))
+                              or not np.isfinite(seconds) or seconds < 0):
+    raise ValueError(f"end_after_crossing must be None or seconds >= 0, got {seconds!r}")
+  return None if seconds is None else float(seconds)
+
+
 def check_min_reward(min_reward):
   if min_reward is not None and (isinstance(min_reward, bool)
                                  or not isinstance(min_reward, (int, float))
@@ -67,10 +76,14 @@ def check_min_reward(min_reward):
 
 
 def difficulty_sampler(difficulty):
-  """A number, a (low, high) uniform range, or a callable(random_state), as
-  a callable(random_state) -> difficulty drawn at every reset."""
+  """A number, a (low, high) uniform range, a callable(random_state), or a
+  curriculum's dict (`tasks/curriculum.py`), as a callable(random_state) ->
+  difficulty drawn at every reset. A dict gives a new curriculum each call:
+  its state belongs to one task."""
   if callable(difficulty):
     return difficulty
+  if isinstance(difficulty, dict):
+    return curriculum_lib.DifficultyCurriculum.from_spec(difficulty)
   if isinstance(difficulty, (tuple, list)):
     low, high = (arena_base.check_difficulty(d) for d in difficulty)
     if low > high:
@@ -87,8 +100,10 @@ class WalkingOptions:
   Attributes:
     command: fixed (vx, vy, turn), or None to draw commands in modes.
     time_limit_steps: control steps before truncation (discount 1).
-    difficulty: the arena's difficulty: a number, a (low, high) range, or a
-      callable(random_state) drawn at every reset.
+    difficulty: the arena's difficulty: a number, a (low, high) range, a
+      callable(random_state) drawn at every reset, or a per-environment
+      curriculum {"start", "step", "jitter", "low", "high"} that moves with
+      each episode's outcome (`tasks/curriculum.py`). A training choice.
     visual_actions: if True the action has 12 values: the 10 PD target
       offsets, the clock speed offset and the phase offset.
     height_map: if True the observation ends with the 20 x 30 ground-truth
@@ -131,6 +146,10 @@ class WalkingOptions:
     slow_down_free: False (the study), or True: the forward-velocity term
       costs nothing between 0 and the commanded speed, so slowing down
       before an obstacle is not punished (`rewards.x_velocity`).
+    end_after_crossing: None (the study: episodes run to the time limit),
+      or seconds: an episode ends this long after the robot has crossed
+      the apparatus ("crossed", a truncation: discount 1), so training
+      samples are spent on the obstacle, not on flat ground past it.
   """
   command: Optional[tuple] = None
   time_limit_steps: int = TRAINING_EPISODE_STEPS
@@ -149,6 +168,7 @@ class WalkingOptions:
   observe_velocity: bool = False
   approach: Optional[dict] = None
   slow_down_free: bool = False
+  end_after_crossing: Optional[float] = None
 
   def __post_init__(self):
     steps = self.time_limit_steps
@@ -167,6 +187,8 @@ class WalkingOptions:
     rewards.with_kernels(self.reward_kernels)
     object.__setattr__(self, "velocity_window", check_velocity_window(self.velocity_window))
     object.__setattr__(self, "approach", check_approach(self.approach))
+    object.__setattr__(self, "end_after_crossing",
+                       check_end_after_crossing(self.end_after_crossing))
     for name in ("visual_actions", "height_map", "stand_gait", "observe_velocity",
                  "slow_down_free"):
       object.__setattr__(self, name, _check_flag(getattr(self, name), name))

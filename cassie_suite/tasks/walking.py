@@ -59,6 +59,9 @@ class Walking(composer.Task):
     self._clock = clock_lib.Clock()
     self._time_limit_steps = int(options.time_limit_steps)
     self._difficulty = options_lib.difficulty_sampler(options.difficulty)
+    self._episodes_begun = 0
+    self._end_after_crossing = (None if options.end_after_crossing is None
+                                else int(round(options.end_after_crossing / CONTROL_TIMESTEP)))
     self._visual_actions = options.visual_actions
     self._start = options.start
     self._approach = options.approach
@@ -105,6 +108,7 @@ class Walking(composer.Task):
     # On a test apparatus: whether the robot has crossed it (the protocols'
     # success, `termination.beyond_far_edge` and upright), for training logs.
     self.crossed = False
+    self._crossed_at_step = None
     self._far_edge_x = None
 
   # --- Composition. ---------------------------------------------------------
@@ -237,6 +241,10 @@ class Walking(composer.Task):
     self._is_terrain[walker_geoms] = False
 
   def initialize_episode(self, physics, random_state):
+    if self._episodes_begun and hasattr(self._difficulty, "record"):
+      # A curriculum moves with the episode that has just ended.
+      self._difficulty.record(self.crossed, self._fallen, random_state)
+    self._episodes_begun += 1
     self._reset_episode_state()
     self._arena.regenerate(physics, self._difficulty(random_state), random_state)
     geometry = self._arena.geometry
@@ -290,8 +298,14 @@ class Walking(composer.Task):
       self.crossed = (termination.beyond_far_edge(self._walker.pelvis_position(physics)[0],
                                                   self._far_edge_x)
                       and termination.upright(termination.up_z(state.pelvis_quat)))
+      if self.crossed:
+        self._crossed_at_step = self._step_count
     if not self._fallen and self._step_count >= self._time_limit_steps:
       self.end_reason = "time_limit"
+    elif (not self._fallen and self._crossed_at_step is not None
+          and self._end_after_crossing is not None
+          and self._step_count - self._crossed_at_step >= self._end_after_crossing):
+      self.end_reason = "crossed"
     # The next step's command and heading reference.
     self._commands.step(self._step_count, random_state)
     self._set_gait()

@@ -33,7 +33,7 @@ setup(
         "rlax>=0.1.9,<0.2",
         "chex>=0.1.92,<0.2",
         "matplotlib>=3.11,<4",
-        # protocols.psychometric fits with it (jax and dm-control need it too).
+        # protocols.analysis.psychometric fits with it (jax and dm-control need it too).
         "scipy>=1.17,<2",
     ],
     extras_require={
@@ -47,7 +47,7 @@ setup(
         # DmControlCompatibilityV0 (tests/test_gym.py).
         "gym": GYM,
         # `--procedure quest` of protocols.run and the 'quest' rows of
-        # protocols.analyze (QUEST+, protocols/quest.py).
+        # protocols.analyze (QUEST+, protocols/trials/quest.py).
         "quest": QUEST,
         # Only tools/import_framework_policy.py reads torch checkpoints.
         "import": ["torch>=2.13,<3"],

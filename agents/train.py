@@ -51,7 +51,7 @@ from agents.ppo import config as config_lib
 STUDY_BASE = 'framework_blind'
 # --blind none: no base (a visual policy from scratch).
 NO_BASE = 'none'
-# Where the shipped controllers are: as protocols.controllers.shipped_dir
+# Where the shipped controllers are: as protocols.trials.controllers.shipped_dir
 # (the same variable; agents does not import protocols).
 CONTROLLERS_VARIABLE = 'CASSIE_SUITE_CONTROLLERS'
 _CHECKOUT_CONTROLLERS = os.path.join(

@@ -3,7 +3,7 @@
   python benchmarks/protocol_speed.py [--procedure gaps] [--level 5] [--trials 10]
       [--controller scripted:zero] [--workers 2]
 
-Runs `--trials` trials of one level in this process through protocols.trial
+Runs `--trials` trials of one level in this process through protocols.trials.trial
 (the world's scene: reset, controller, observation, judge, footfall and
 measure bookkeeping), then replays the same trials from the same start
 states twice more, timing only the stepping: through the environment alone
@@ -20,7 +20,7 @@ import time
 
 import mujoco
 
-from protocols import controllers, procedures, trial
+from protocols.trials import controllers, procedures, trial
 
 FULL_STUDY_TRIALS = 4 * 5050
 # A walker that crosses: ~3.25 m + up to 1.5 m of obstacle + 1 m at 0.8 m/s.

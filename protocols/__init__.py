@@ -1,30 +1,35 @@
 """Infant-style test procedures for Cassie controllers.
 
-Modules, in the order data flows through them:
-  procedures  the study's procedures as data, and each trial's seed.
-  geometry    the protocols' read-only view of an apparatus arena's geometry.
-  trial       one viewer-free trial: controller + scene -> record, footfalls.
-  footfalls   touchdown / lift-off events from foot contact forces.
-  outcomes    success, fall and time-out, defined once.
-  measures    the study's measures, defined once.
-  tables      the tidy CSV files (columns, crash-safe appends, reading).
-  run         `python -m protocols.run`: parallel, resumable trials.
-  figure      `python -m protocols.figure`: the study's 4 x 4 figure.
-  styles      each controller's colour, line style and marker, for every figure.
-  controllers naming, checksumming and loading the controllers under test.
-  manifest    manifest.json: definitions, versions, checksums, runs.
-  retire      `python -m protocols.retire`: a reshipped controller's old rows set aside.
-  pack        `python -m protocols.pack`: footfalls.csv as one file per controller.
-  fake_world  a physics-free stand-in scene, for tests and dry runs.
-Beyond the study:
-  staircase   the infant labs' up-down staircase (`run --procedure staircase`).
-  quest       QUEST+ by the questplus package (`run --procedure quest`).
-  psychometric  affordance functions: threshold, slope, lapse, bootstrap.
-  analyze     `python -m protocols.analyze`: thresholds.csv and its plot.
-  adjustment  `python -m protocols.adjustment`: how much each controller slows and
-              shortens its step before the band its base fails (adjustment.csv).
-  trajectory  `python -m protocols.trajectory`: staircase thresholds over training snapshots.
-  replay      `python -m protocols.replay`: a recorded trial again, checked, filmed.
-  film        the side camera, video and filmstrip of a replay.
-  carpet      `python -m protocols.carpet`: gait carpets from footfalls.csv.
+Rooms, each with one job:
+  trials/    running trials: the procedures as data and each trial's seed
+             (procedures), one viewer-free trial (trial), the apparatus as the
+             protocols see it (geometry), touchdowns (footfalls), success,
+             fall, refusal and time-out (outcomes), the study's measures
+             (measures), the tidy CSV files (tables), manifest.json (manifest),
+             the controllers under test (controllers), the sweep over levels
+             (sweep), the adaptive procedures (staircase, quest), the executor
+             that runs chunks of trials locally or on Ray (executor), and a
+             physics-free stand-in scene (fake_world).
+  analysis/  from the tidy tables alone: affordance functions (psychometric,
+             analyze), prospective adjustment (adjustment), developmental
+             trajectories over snapshots (trajectory), the study's 4 x 4
+             figure (figure) and every figure's colours (styles).
+  watching/  a recorded trial again (replay), its film (film), gait carpets
+             (carpet).
+  storage/   upkeep of results directories (pack, retire).
+
+The commands users type stay here as thin entry points: `python -m
+protocols.run` (its own code: which controllers, the arguments), `.analyze`,
+`.adjustment`, `.trajectory`, `.figure`, `.replay`, `.carpet`, `.pack` and
+`.retire`, each running its room's module.
+
+Where a new thing goes: a new obstacle's procedure in trials/procedures.py
+(its arena in cassie_suite/arenas/); a new controller kind in
+agents/controllers/; a new analysis in analysis/ (with an entry point here if
+users call it); a new way to run trials in trials/executor.py.
 """
+import os
+
+# The checkout (or installed tree) that holds protocols/: where the shipped
+# controllers and the git history are looked for.
+CHECKOUT_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -5,7 +5,7 @@ the `ray_instance` fixture (conftest) puts this directory on their path.
 """
 import os
 
-from protocols import controllers
+from protocols.trials import controllers
 
 # Set by the fixture for every worker: where `dies_once` leaves its mark.
 MARKER_VARIABLE = "CASSIE_SUITE_TEST_DIES_ONCE"

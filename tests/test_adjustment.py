@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from protocols import adjustment
+from protocols.analysis import adjustment
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -110,7 +110,7 @@ def test_command_writes_the_table_and_refuses_bad_input(tmp_path):
 @pytest.mark.shipped
 def test_shipped_adjustment_table_is_what_the_study_trials_give():
   """Pins study/adjustment.csv to study/trials.csv (float noise allowed)."""
-  from protocols import tables
+  from protocols.trials import tables
   study = os.path.join(REPO, "study")
   table = adjustment.adjustment_table(tables.read_trials(os.path.join(study, "trials.csv")),
                                       "framework_blind")

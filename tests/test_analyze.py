@@ -6,9 +6,11 @@ import os
 import matplotlib.colors
 import pytest
 
-from protocols import analyze, controllers, procedures, run, staircase, tables
+from protocols.analysis import analyze
+from protocols.trials import controllers, procedures, staircase, tables
+from protocols.trials import sweep
 
-FAKE = "protocols.fake_world:make_scene"
+FAKE = "protocols.trials.fake_world:make_scene"
 ZERO = controllers.resolve(["scripted:zero"])
 
 
@@ -21,7 +23,7 @@ def _read(path):
 def fake_results(tmp_path_factory):
   """A sweep and a staircase of the stand-in on slopes (it falls above 50 deg)."""
   out = str(tmp_path_factory.mktemp("results"))
-  run.run([procedures.get("slopes", levels=11, trials=3)], ZERO, out, 1, FAKE, progress=False)
+  sweep.run([procedures.get("slopes", levels=11, trials=3)], ZERO, out, 1, FAKE, progress=False)
   staircase.run([staircase.procedure("slopes")], ZERO, out, backend=FAKE, progress=False)
   return out
 

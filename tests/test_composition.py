@@ -229,7 +229,7 @@ def _residual_spec(directory, base):
 
 
 def test_a_cycle_of_base_controllers_is_named_as_a_cycle(tmp_path):
-  from protocols import controllers  # pylint: disable=import-outside-toplevel
+  from protocols.trials import controllers  # pylint: disable=import-outside-toplevel
   itself = str(tmp_path / 'itself')
   _residual_spec(itself, '.')
   a, b = str(tmp_path / 'a'), str(tmp_path / 'b')

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from protocols import controllers
+from protocols.trials import controllers
 
 
 def test_scripted_zero_controller():
@@ -52,12 +52,12 @@ def test_the_shipped_directory_can_be_named_by_an_environment_variable(tmp_path,
 
 
 def test_an_outside_controller_is_named_by_its_entry_point():
-  (ref,) = controllers.resolve(["python:protocols.controllers:ZeroController"])
+  (ref,) = controllers.resolve(["python:protocols.trials.controllers:ZeroController"])
   assert ref.name == "ZeroController"
   controller = controllers.load(ref)
   np.testing.assert_array_equal(controller.act(None), np.zeros(10))
   with pytest.raises(ValueError, match="package.module:factory"):
-    controllers.resolve(["python:protocols.controllers"])
+    controllers.resolve(["python:protocols.trials.controllers"])
 
 
 def test_bad_specs_raise(tmp_path):

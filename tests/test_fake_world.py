@@ -1,7 +1,7 @@
 """The physics-free stand-in: the study's maps and its scripted failures."""
 import pytest
 
-from protocols import controllers, fake_world, procedures, trial
+from protocols.trials import controllers, fake_world, procedures, trial
 
 
 def test_study_apparatus_maps():

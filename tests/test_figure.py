@@ -6,7 +6,9 @@ import matplotlib.colors
 import numpy as np
 import pytest
 
-from protocols import controllers, figure, procedures, run
+from protocols.trials import controllers, procedures
+from protocols.analysis import figure
+from protocols.trials import sweep
 
 
 def _row(controller, difficulty, outcome, speed=0.5, natural=None):
@@ -34,8 +36,8 @@ def test_continuous_curve_is_the_mean_with_a_bootstrap_band():
 def test_draw_writes_png_and_pdf_from_the_csv(tmp_path):
   out = str(tmp_path)
   refs = controllers.resolve(["scripted:zero"])
-  run.run([procedures.get("bridges", levels=3, trials=2)], refs, out, 1,
-          "protocols.fake_world:make_scene", progress=False)
+  sweep.run([procedures.get("bridges", levels=3, trials=2)], refs, out, 1,
+          "protocols.trials.fake_world:make_scene", progress=False)
   paths = figure.draw(out)
   assert [os.path.basename(p) for p in paths] == ["figure.png", "figure.pdf"]
   with open(paths[0], "rb") as f:
@@ -55,7 +57,7 @@ def test_chosen_controllers_are_drawn_alone_under_their_own_name(tmp_path, monke
   bridges = procedures.get("bridges", levels=2, trials=1)
   for name in ("one", "two"):
     ref = controllers.ControllerRef(name, "scripted:zero", name * 32)
-    run.run([bridges], [ref], out, 1, "protocols.fake_world:make_scene", progress=False)
+    sweep.run([bridges], [ref], out, 1, "protocols.trials.fake_world:make_scene", progress=False)
   labels = []
   original = figure.plt.Axes.plot
   monkeypatch.setattr(figure.plt.Axes, "plot", lambda ax, *a, label=None, **k: (
@@ -75,8 +77,8 @@ def test_chosen_controllers_are_drawn_alone_under_their_own_name(tmp_path, monke
 def _fake_results(out, procedure, names, levels=2):
   """A fake-world run of `names` (each the scripted stand-in) on one procedure."""
   refs = [controllers.ControllerRef(n, "scripted:zero", f"{i:064x}") for i, n in enumerate(names)]
-  run.run([procedures.get(procedure, levels=levels, trials=1)], refs, out, 1,
-          "protocols.fake_world:make_scene", progress=False)
+  sweep.run([procedures.get(procedure, levels=levels, trials=1)], refs, out, 1,
+          "protocols.trials.fake_world:make_scene", progress=False)
 
 
 def _drawn(monkeypatch, out, **kwargs):
@@ -154,7 +156,7 @@ def test_a_refusal_rate_row_is_drawn_only_where_something_was_refused(tmp_path, 
   # The stand-in walks across (d = 0) and stops before what it would fall into.
   for name, backend in (("walks", "make_scene"), ("cautious", "make_cautious_scene")):
     ref = controllers.ControllerRef(name, "scripted:zero", name * 8)
-    run.run([gaps], [ref], out, 1, f"protocols.fake_world:{backend}", progress=False)
+    sweep.run([gaps], [ref], out, 1, f"protocols.trials.fake_world:{backend}", progress=False)
   drawn = _drawn(monkeypatch, out)
   labels = [ax.get_ylabel() for ax in drawn.axes if ax.get_ylabel()]
   assert labels[:2] == ["success rate", "refusal rate"]

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from protocols import geometry, footfalls
+from protocols.trials import geometry, footfalls
 
 DT = 0.02
 GAP = geometry.Apparatus("gap", near_edge_x=0.0, far_edge_x=0.3)

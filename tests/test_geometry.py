@@ -4,7 +4,7 @@ import types
 import numpy as np
 import pytest
 
-from protocols import geometry
+from protocols.trials import geometry
 
 
 def test_surfaces_of_each_apparatus():

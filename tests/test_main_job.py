@@ -42,7 +42,7 @@ def test_the_main_job_runs_a_real_controller_and_resumes_after_an_evaluation(
   out = str(tmp_path / "results")
   args = ["gaps", "--levels", "2", "--trials", "1", "--workers", "1", "--out", out,
           "--no-figure", "--quiet", "--controllers",
-          f"{tiny_controller},python:protocols.controllers:ZeroController"]
+          f"{tiny_controller},python:protocols.trials.controllers:ZeroController"]
   assert run.main(args) == 0
   rows = _trials(out)
   assert sorted((r["controller"], r["level_index"]) for r in rows) == [

@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from protocols import controllers, manifest, outcomes, procedures
+from protocols.trials import controllers, manifest, outcomes, procedures
 
 ZERO = controllers.resolve(["scripted:zero"])
 

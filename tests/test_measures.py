@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from protocols import geometry, footfalls, measures
+from protocols.trials import geometry, footfalls, measures
 
 DT = 0.02
 SLOPE = geometry.Apparatus("slope", 0.0, 1.2, landing_height=-0.9)

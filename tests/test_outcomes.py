@@ -1,7 +1,7 @@
 """Outcome definitions on constructed states."""
 import math
 
-from protocols import geometry, outcomes
+from protocols.trials import geometry, outcomes
 
 DROP = geometry.Apparatus("dropoff", 0.0, 0.0, landing_height=-0.5)
 BRIDGE = geometry.Apparatus("bridge", 0.0, 1.5, walkway_y=(-0.2, 0.2))

@@ -5,16 +5,18 @@ import shutil
 
 import pytest
 
-from protocols import controllers, pack, procedures, retire, run
+from protocols.trials import controllers, procedures
+from protocols.storage import pack, retire
+from protocols.trials import sweep
 
-FAKE = "protocols.fake_world:make_scene"
+FAKE = "protocols.trials.fake_world:make_scene"
 ZERO = controllers.ControllerRef("zero", "scripted:zero", "a" * 64)
 OTHER = controllers.ControllerRef("lab:other", "scripted:zero", "b" * 64)
 STUDY = [procedures.get("gaps", levels=2, trials=2)]
 
 
 def _results(out):
-  run.run(STUDY, [ZERO, OTHER], out, workers=1, backend=FAKE, progress=False)
+  sweep.run(STUDY, [ZERO, OTHER], out, workers=1, backend=FAKE, progress=False)
   with open(os.path.join(out, "footfalls.csv"), newline="") as f:
     return list(csv.DictReader(f))
 
@@ -95,7 +97,7 @@ def test_a_run_into_a_packed_directory_waits_for_unpack_and_pack_refuses_a_parti
            for name in os.listdir(os.path.join(out, "footfalls"))}
   os.remove(os.path.join(out, "footfalls.csv"))  # a fresh checkout: the parts only
   with pytest.raises(ValueError, match="--unpack"):
-    run.run(STUDY, [ZERO, OTHER], out, workers=1, backend=FAKE, progress=False)
+    sweep.run(STUDY, [ZERO, OTHER], out, workers=1, backend=FAKE, progress=False)
   # A table holding only some trials' footfalls is refused, the parts kept.
   with open(os.path.join(out, "footfalls.csv"), "w", newline="") as f:
     writer = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")

@@ -4,7 +4,8 @@ import pathlib
 
 import pytest
 
-from protocols import controllers, procedures, run
+from protocols.trials import controllers, procedures
+from protocols.trials import sweep
 
 SPEC = importlib.util.spec_from_file_location(
     "paired_trials", pathlib.Path(__file__).parent.parent / "tools" / "paired_trials.py")
@@ -52,8 +53,8 @@ def test_only_shared_trials_at_the_chosen_levels_pair_and_seeds_must_agree():
 def test_the_command_pairs_a_results_directory_with_another(tmp_path, capsys):
   gaps = procedures.get("gaps", levels=2, trials=2)
   for directory in ("one", "two"):
-    run.run([gaps], controllers.resolve(["scripted:zero"]), str(tmp_path / directory), 1,
-            "protocols.fake_world:make_scene", progress=False)
+    sweep.run([gaps], controllers.resolve(["scripted:zero"]), str(tmp_path / directory), 1,
+            "protocols.trials.fake_world:make_scene", progress=False)
   assert paired_trials.main([str(tmp_path / "one"), "gaps", "scripted:zero",
                              f"{tmp_path / 'two'}:scripted:zero"]) == 0
   out = capsys.readouterr().out

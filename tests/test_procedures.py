@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from protocols import procedures
+from protocols.trials import procedures
 
 
 def test_the_study_procedures():
@@ -61,7 +61,7 @@ def test_seeds_differ_between_trials_levels_and_procedures():
 
 
 # Pinned so that a change to how seeds are derived cannot slip through.
-GOLDEN = "import protocols.procedures as p; print(p.PROCEDURES['gaps'].trial_seed(40, 7))"
+GOLDEN = "import protocols.trials.procedures as p; print(p.PROCEDURES['gaps'].trial_seed(40, 7))"
 
 
 def test_seeds_are_stable_across_processes_and_hash_seeds():

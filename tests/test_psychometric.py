@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy import optimize, stats
 
-from protocols import psychometric as ps
+from protocols.analysis import psychometric as ps
 
 TRUE = ps.Params(midpoint=0.45, width=0.1, lapse=0.05)
 LEVELS = np.linspace(0.0, 1.0, 21)

@@ -1,4 +1,4 @@
-"""QUEST+ (protocols.quest): our function, known thresholds recovered, resuming, errors."""
+"""QUEST+ (protocols.trials.quest): our function, known thresholds recovered, resuming, errors."""
 import collections
 import csv
 import os
@@ -10,10 +10,11 @@ import pytest
 pytest.importorskip("questplus")
 
 # pylint: disable=wrong-import-position
-from protocols import (analyze, controllers, fake_world, procedures, psychometric, quest, run,
-                       staircase)
+from protocols.analysis import analyze, psychometric
+from protocols.trials import controllers, fake_world, procedures, quest, staircase
+from protocols import run
 
-FAKE = "protocols.fake_world:make_scene"
+FAKE = "protocols.trials.fake_world:make_scene"
 ZERO = controllers.resolve(["scripted:zero"])
 GRID = np.linspace(0.0, 1.0, quest.GRID_LEVELS)
 TWO_THIRDS = 2.0 / 3.0

@@ -8,9 +8,11 @@ import sys
 import pytest
 
 from agents import ray_runtime
-from protocols import controllers, procedures, run, tables
+from protocols.trials import controllers, procedures, tables
+from protocols import run
+from protocols.trials import sweep
 
-FAKE = "protocols.fake_world:make_scene"
+FAKE = "protocols.trials.fake_world:make_scene"
 
 
 def _rows(directory, name="trials.csv"):
@@ -29,14 +31,14 @@ def _footfalls(directory):
 def test_ray_writes_the_local_executors_rows(tmp_path, ray_instance):
   study = [procedures.get("gaps", levels=3, trials=3), procedures.get("slopes", levels=2, trials=2)]
   refs = controllers.resolve(["scripted:zero"])
-  on_ray = run.run(study, refs, str(tmp_path / "ray"), 2, FAKE, progress=False, executor="ray")
-  local = run.run(study, refs, str(tmp_path / "local"), 1, FAKE, progress=False)
+  on_ray = sweep.run(study, refs, str(tmp_path / "ray"), 2, FAKE, progress=False, executor="ray")
+  local = sweep.run(study, refs, str(tmp_path / "local"), 1, FAKE, progress=False)
   assert len(on_ray) == len(local) == 13
   assert _by_key(_rows(tmp_path / "ray")) == _by_key(_rows(tmp_path / "local"))
   assert _footfalls(tmp_path / "ray") == _footfalls(tmp_path / "local")
   # Resuming on Ray finds nothing missing and rewrites nothing.
   before = open(tmp_path / "ray" / "trials.csv").read()
-  run.run(study, refs, str(tmp_path / "ray"), 2, FAKE, progress=False, executor="ray")
+  sweep.run(study, refs, str(tmp_path / "ray"), 2, FAKE, progress=False, executor="ray")
   assert open(tmp_path / "ray" / "trials.csv").read() == before
 
 
@@ -46,13 +48,13 @@ def test_a_killed_ray_worker_loses_no_trial_and_duplicates_none(tmp_path, ray_in
   assert not os.path.exists(marker)
   study = [procedures.get("gaps", levels=2, trials=4)]
   refs = controllers.resolve(["python:ray_toys:dies_once"])
-  run.run(study, refs, str(tmp_path / "ray"), 2, FAKE, progress=False, executor="ray")
+  sweep.run(study, refs, str(tmp_path / "ray"), 2, FAKE, progress=False, executor="ray")
   assert os.path.exists(marker), "no worker died: the test tested nothing"
   rows = _rows(tmp_path / "ray")
   keys = [tables.row_key(r) for r in rows]
   assert len(keys) == len(set(keys)) == 8
   # The marker now stands: the same controller runs here without dying.
-  run.run(study, refs, str(tmp_path / "local"), 1, FAKE, progress=False)
+  sweep.run(study, refs, str(tmp_path / "local"), 1, FAKE, progress=False)
   assert _by_key(rows) == _by_key(_rows(tmp_path / "local"))
   assert _footfalls(tmp_path / "ray") == _footfalls(tmp_path / "local")
 
@@ -67,7 +69,7 @@ def test_executor_errors_are_clear(tmp_path, capsys):
               "--controllers", "scripted:zero", "--out", str(tmp_path)])
   assert "no executor but the local one" in capsys.readouterr().err
   with pytest.raises(ValueError, match="executor must be"):
-    run.run([procedures.get("gaps", levels=1, trials=1)], [], str(tmp_path), 1,
+    sweep.run([procedures.get("gaps", levels=1, trials=1)], [], str(tmp_path), 1,
             executor="slurm")
 
 
@@ -76,7 +78,7 @@ def test_without_ray_installed_the_error_says_how_to_install(monkeypatch, tmp_pa
   with pytest.raises(ImportError, match=r'pip install -e "\.\[ray\]"'):
     ray_runtime.import_ray()
   with pytest.raises(ImportError, match="needs Ray"):
-    run.run([procedures.get("gaps", levels=1, trials=1)], controllers.resolve(["scripted:zero"]),
+    sweep.run([procedures.get("gaps", levels=1, trials=1)], controllers.resolve(["scripted:zero"]),
             str(tmp_path / "out"), 1, FAKE, progress=False, executor="ray")
   assert not os.path.exists(tmp_path / "out")  # nothing written before the error
 

@@ -7,10 +7,12 @@ import sys
 
 import pytest
 
-from protocols import controllers, film, procedures, replay, run
+from protocols.trials import controllers, procedures
+from protocols.watching import film, replay
+from protocols.trials import sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-FAKE = "protocols.fake_world:make_scene"
+FAKE = "protocols.trials.fake_world:make_scene"
 ZERO = controllers.resolve(["scripted:zero"])
 
 
@@ -18,7 +20,7 @@ ZERO = controllers.resolve(["scripted:zero"])
 def fake_results(tmp_path_factory):
   """A tiny stand-in run: gaps, 3 levels x 2 trials (falls and successes)."""
   out = str(tmp_path_factory.mktemp("fake"))
-  run.run([procedures.get("gaps", levels=3, trials=2)], ZERO, out, 1, FAKE, progress=False)
+  sweep.run([procedures.get("gaps", levels=3, trials=2)], ZERO, out, 1, FAKE, progress=False)
   return out
 
 
@@ -27,7 +29,7 @@ def world_results(tmp_path_factory):
   """Two world trials of scripted:zero (it sags and falls within a second)."""
   pytest.importorskip("cassie_suite")
   out = str(tmp_path_factory.mktemp("world"))
-  run.run([procedures.get("gaps", levels=2, trials=1)], ZERO, out, 1, run.DEFAULT_BACKEND,
+  sweep.run([procedures.get("gaps", levels=2, trials=1)], ZERO, out, 1, sweep.DEFAULT_BACKEND,
           progress=False)
   return out
 

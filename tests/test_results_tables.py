@@ -4,7 +4,8 @@ import pathlib
 
 import numpy as np
 
-from protocols import controllers, procedures, run, tables
+from protocols.trials import controllers, procedures, tables
+from protocols.trials import sweep
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("results_tables", ROOT / "tools" / "results_tables.py")
@@ -14,8 +15,8 @@ _spec.loader.exec_module(results_tables)
 
 def test_one_row_per_controller_and_band_with_the_success_of_its_trials(tmp_path):
   gaps = procedures.get("gaps", levels=5, trials=2)
-  run.run([gaps], controllers.resolve(["scripted:zero"]), str(tmp_path), workers=1,
-          backend="protocols.fake_world:make_scene", progress=False)
+  sweep.run([gaps], controllers.resolve(["scripted:zero"]), str(tmp_path), workers=1,
+          backend="protocols.trials.fake_world:make_scene", progress=False)
   rows = tables.read_trials(str(tmp_path / "trials.csv"))
   text = results_tables.table(rows, "gaps", 5, np.random.default_rng(0))
   lines = text.splitlines()

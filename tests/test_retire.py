@@ -6,9 +6,11 @@ import os
 
 import pytest
 
-from protocols import controllers, procedures, retire, run, tables
+from protocols.trials import controllers, procedures, tables
+from protocols.storage import retire
+from protocols.trials import sweep
 
-FAKE = "protocols.fake_world:make_scene"
+FAKE = "protocols.trials.fake_world:make_scene"
 ZERO = controllers.ControllerRef("zero", "scripted:zero", "a" * 64)
 OTHER = controllers.ControllerRef("other", "scripted:zero", "b" * 64)
 STUDY = [procedures.get("gaps", levels=2, trials=2), procedures.get("bridges", levels=1, trials=2)]
@@ -25,7 +27,7 @@ def _manifest(out):
 
 
 def _two_controllers(out):
-  run.run(STUDY, [ZERO, OTHER], out, workers=1, backend=FAKE, progress=False)
+  sweep.run(STUDY, [ZERO, OTHER], out, workers=1, backend=FAKE, progress=False)
   return _rows(os.path.join(out, "trials.csv")), _rows(os.path.join(out, "footfalls.csv"))
 
 
@@ -51,9 +53,9 @@ def test_retiring_moves_every_row_to_the_archive_and_frees_the_name(tmp_path):
   # The reshipped controller (a new checksum) now runs into the same directory.
   reshipped = controllers.ControllerRef("zero", "scripted:zero", "c" * 64)
   with pytest.raises(ValueError, match="changed"):
-    run.run(STUDY, [controllers.ControllerRef("other", "scripted:zero", "d" * 64)], out,
+    sweep.run(STUDY, [controllers.ControllerRef("other", "scripted:zero", "d" * 64)], out,
             workers=1, backend=FAKE, progress=False)
-  rows = run.run(STUDY, [reshipped], out, workers=1, backend=FAKE, progress=False)
+  rows = sweep.run(STUDY, [reshipped], out, workers=1, backend=FAKE, progress=False)
   assert len(rows) == 6
   assert _manifest(out)["controllers"]["zero"]["sha256"] == "c" * 64
 

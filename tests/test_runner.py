@@ -9,10 +9,12 @@ import time
 
 import pytest
 
-from protocols import controllers, fake_world, procedures, run, tables
+from protocols.trials import controllers, fake_world, procedures, tables
+from protocols import run
+from protocols.trials import executor, sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-FAKE = "protocols.fake_world:make_scene"
+FAKE = "protocols.trials.fake_world:make_scene"
 ZERO = controllers.resolve(["scripted:zero"])
 
 
@@ -23,15 +25,15 @@ def _rows(path):
 
 def test_plan_groups_by_level_skips_completed_and_splits_for_workers():
   gaps = procedures.get("gaps", levels=3, trials=4)
-  chunks = run.plan([gaps], ZERO, completed=set())
+  chunks = sweep.plan([gaps], ZERO, completed=set())
   assert [(c.level_index, c.trial_indices) for c in chunks] == [
       (0, (0, 1, 2, 3)), (1, (0, 1, 2, 3)), (2, (0, 1, 2, 3))]
-  done = {run._key(gaps, 1, "scripted:zero", t) for t in range(4)}
-  done.add(run._key(gaps, 2, "scripted:zero", 0))
-  chunks = run.plan([gaps], ZERO, completed=done)
+  done = {sweep._key(gaps, 1, "scripted:zero", t) for t in range(4)}
+  done.add(sweep._key(gaps, 2, "scripted:zero", 0))
+  chunks = sweep.plan([gaps], ZERO, completed=done)
   assert [(c.level_index, c.trial_indices) for c in chunks] == [(0, (0, 1, 2, 3)), (2, (1, 2, 3))]
   one = procedures.get("gaps", levels=1, trials=4)
-  split = run.plan([one], ZERO, completed=set(), workers=3)
+  split = sweep.plan([one], ZERO, completed=set(), workers=3)
   assert sorted(c.trial_indices for c in split) == [(0,), (1,), (2, 3)]
 
 
@@ -39,7 +41,7 @@ def test_run_writes_the_tables_and_resumes_without_repeating(tmp_path):
   out = str(tmp_path)
   study = [procedures.get("gaps", levels=3, trials=2),
            procedures.get("bridges", levels=2, trials=2)]
-  rows = run.run(study, ZERO, out, workers=1, backend=FAKE, progress=False)
+  rows = sweep.run(study, ZERO, out, workers=1, backend=FAKE, progress=False)
   assert len(rows) == 10
   trials = _rows(os.path.join(out, "trials.csv"))
   assert tuple(trials[0]) == tables.TRIAL_COLUMNS
@@ -49,9 +51,9 @@ def test_run_writes_the_tables_and_resumes_without_repeating(tmp_path):
   per_trial = collections.Counter(tables.row_key(r) for r in footfalls)
   assert all(per_trial[tables.row_key(r)] == int(r["footfall_count"]) for r in trials)
   before = open(os.path.join(out, "trials.csv")).read()
-  again = run.run(study, ZERO, out, workers=1, backend=FAKE, progress=False)
+  again = sweep.run(study, ZERO, out, workers=1, backend=FAKE, progress=False)
   assert len(again) == 10 and open(os.path.join(out, "trials.csv")).read() == before
-  summary = run.summary(rows)
+  summary = sweep.summary(rows)
   assert "gaps" in summary and "0.8-1.0" in summary
 
 
@@ -65,7 +67,7 @@ def test_cli_errors_are_clear(tmp_path, capsys):
 
 
 def test_progress_text():
-  progress = run.Progress(total=10, done=4, enabled=False)
+  progress = sweep.Progress(total=10, done=4, enabled=False)
   assert progress.text().startswith("[############..................] 4/10 trials")
 
 
@@ -86,7 +88,7 @@ def _alive(group):
 def test_kill_9_mid_run_then_rerun_loses_repeats_and_duplicates_nothing(tmp_path):
   out = str(tmp_path / "killed")
   trials_csv = os.path.join(out, "trials.csv")
-  runner = subprocess.Popen(_command(out, "protocols.fake_world:make_slow_scene"), cwd=ROOT,
+  runner = subprocess.Popen(_command(out, "protocols.trials.fake_world:make_slow_scene"), cwd=ROOT,
                             start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)
   try:
@@ -125,7 +127,7 @@ def test_kill_9_mid_run_then_rerun_loses_repeats_and_duplicates_nothing(tmp_path
 
   # The same rows as one uninterrupted run.
   fresh = str(tmp_path / "fresh")
-  run.run([procedures.get("gaps", levels=4, trials=10)], ZERO, fresh, 1, FAKE, progress=False)
+  sweep.run([procedures.get("gaps", levels=4, trials=10)], ZERO, fresh, 1, FAKE, progress=False)
   by_key = lambda rows: {tables.row_key(r): r for r in rows}
   assert by_key(resumed) == by_key(_rows(os.path.join(fresh, "trials.csv")))
   footfalls = lambda d: collections.Counter(
@@ -144,14 +146,14 @@ def test_a_worker_builds_each_scene_with_its_controllers_task_options(monkeypatc
     calls.append((task_name, options))
     return fake_world.make_scene(procedure, level_index)
 
-  monkeypatch.setattr(run.agents, "import_entry", lambda backend, *what: recording_scene)
+  monkeypatch.setattr(executor.agents, "import_entry", lambda backend, *what: recording_scene)
   refs = {"zero": controllers.ZeroController(), "seeing": _SeeingController()}
-  monkeypatch.setattr(run.controllers_lib, "load", lambda ref: refs[ref.name])
-  worker = run._Worker("unused")  # pylint: disable=protected-access
+  monkeypatch.setattr(executor.controllers_lib, "load", lambda ref: refs[ref.name])
+  worker = executor.Worker("unused")
   procedure = procedures.get("slopes", levels=2, trials=1)
   for name in ("zero", "seeing"):
     ref = controllers.ControllerRef(name, "scripted:zero", "x")
-    chunk = run.Chunk(procedure, ref, 0, (0,))
+    chunk = executor.Chunk(procedure, ref, 0, (0,))
     list(worker.run(chunk))
   assert calls == [("blind", ()), ("blind", ({"observe_velocity": True},))]
 
@@ -162,21 +164,21 @@ def test_a_second_writer_of_the_same_directory_is_refused(tmp_path, capsys):
   gaps = procedures.get("gaps", levels=1, trials=1)
   with tables.exclusive(out):
     with pytest.raises(ValueError, match="another run is writing"):
-      run.run([gaps], ZERO, out, workers=1, backend=FAKE, progress=False)
+      sweep.run([gaps], ZERO, out, workers=1, backend=FAKE, progress=False)
     with pytest.raises(SystemExit) as exit_info:
       run.main(["gaps", "--controllers", "scripted:zero", "--out", out, "--quiet",
                 "--backend", FAKE, "--no-figure"])
     assert exit_info.value.code == 2
     assert "another run is writing" in capsys.readouterr().err
     assert not os.path.exists(os.path.join(out, "trials.csv"))  # refused before any write
-  assert len(run.run([gaps], ZERO, out, workers=1, backend=FAKE, progress=False)) == 1
+  assert len(sweep.run([gaps], ZERO, out, workers=1, backend=FAKE, progress=False)) == 1
   assert os.listdir(out) and not [n for n in os.listdir(out) if "lock" in n]
 
 
 def test_the_lock_dies_with_its_holder(tmp_path):
   out = str(tmp_path)
   holder = subprocess.Popen(
-      [sys.executable, "-c", "import sys, time; from protocols import tables\n"
+      [sys.executable, "-c", "import sys, time; from protocols.trials import tables\n"
        "with tables.exclusive(sys.argv[1]):\n  print('held', flush=True); time.sleep(60)", out],
       cwd=ROOT, stdout=subprocess.PIPE, text=True)
   try:
@@ -230,7 +232,7 @@ def _outside_controller(directory, action_size):
   from agents import composition  # pylint: disable=import-outside-toplevel
   os.makedirs(directory, exist_ok=True)
   composition.write_spec(directory, {"root": {
-      "kind": "python", "entry": "protocols.controllers:ZeroController",
+      "kind": "python", "entry": "protocols.trials.controllers:ZeroController",
       "args": {"action_size": action_size}}})
   return directory
 
@@ -261,12 +263,12 @@ def test_a_manifest_entry_without_rows_does_not_refuse_a_changed_controller(tmp_
   out = str(tmp_path)
   gaps = procedures.get("gaps", levels=1, trials=1)
   stale = controllers.ControllerRef("scripted:zero", "scripted:zero", "0" * 64)
-  from protocols import manifest  # pylint: disable=import-outside-toplevel
+  from protocols.trials import manifest  # pylint: disable=import-outside-toplevel
   manifest.update(os.path.join(out, "manifest.json"), manifest.build([gaps], [stale], FAKE))
-  assert len(run.run([gaps], ZERO, out, workers=1, backend=FAKE, progress=False)) == 1
+  assert len(sweep.run([gaps], ZERO, out, workers=1, backend=FAKE, progress=False)) == 1
   changed = [controllers.ControllerRef("scripted:zero", "scripted:zero", "1" * 64)]
   with pytest.raises(ValueError, match="has changed"):  # now it has rows
-    run.run([gaps], changed, out, workers=1, backend=FAKE, progress=False)
+    sweep.run([gaps], changed, out, workers=1, backend=FAKE, progress=False)
 
 
 # --- Replication seeds. -----------------------------------------------------------------
@@ -279,7 +281,7 @@ def _seeded(out, seed):
 
 def test_a_replication_seed_gives_fresh_trials_recorded_and_never_mixed(tmp_path, capsys):
   import json  # pylint: disable=import-outside-toplevel
-  from protocols import replay  # pylint: disable=import-outside-toplevel
+  from protocols.watching import replay  # pylint: disable=import-outside-toplevel
   default, again, replication = (str(tmp_path / n) for n in ("default", "zero", "one"))
   assert _seeded(default, None) == 0 and _seeded(again, 0) == 0 and _seeded(replication, 1) == 0
   seeds = lambda d: [r["seed"] for r in _rows(os.path.join(d, "trials.csv"))]
@@ -333,3 +335,13 @@ def test_the_main_job_tests_the_studys_comparison_for_its_obstacle(tmp_path, mon
   shipped = sorted(d for d in os.listdir(os.path.join(ROOT, "controllers"))
                    if os.path.isfile(os.path.join(ROOT, "controllers", d, "controller.json")))
   assert [r.name for r in run.controller_refs("all", ["slopes"])] == shipped
+
+
+def test_backends_named_before_the_rooms_still_resolve():
+  # Manifests written before protocols/ had rooms record the old names;
+  # replay imports what they record.
+  old = "protocols" + ".fake_world:make_scene"
+  assert executor.scene_factory(old) is fake_world.make_scene
+  assert executor.scene_factory("protocols.trials.fake_world:make_scene") is fake_world.make_scene
+  with pytest.raises(ValueError, match="entry point"):
+    executor.scene_factory("protocols.nowhere:make_scene")

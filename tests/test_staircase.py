@@ -6,9 +6,12 @@ import os
 import numpy as np
 import pytest
 
-from protocols import controllers, fake_world, procedures, psychometric, run, staircase, tables
+from protocols.trials import controllers, fake_world, procedures, staircase, tables
+from protocols.analysis import psychometric
+from protocols import run
+from protocols.trials import executor
 
-FAKE = "protocols.fake_world:make_scene"
+FAKE = "protocols.trials.fake_world:make_scene"
 ZERO = controllers.resolve(["scripted:zero"])
 GRID = np.linspace(0.0, 1.0, 101)
 
@@ -154,7 +157,7 @@ def test_an_interrupted_staircase_resumes_without_repeating_trials(tmp_path, mon
 
   out = str(tmp_path / "out")
   with monkeypatch.context() as patch:
-    patch.setattr(run.agents, "import_entry", lambda backend, *what: interrupting_scene)
+    patch.setattr(executor.agents, "import_entry", lambda backend, *what: interrupting_scene)
     with pytest.raises(_Interrupted):
       staircase.run([stair], ZERO, out, backend="interrupting", progress=False)
   first = _rows(os.path.join(out, "trials.csv"))

@@ -11,7 +11,8 @@ import os
 
 import pytest
 
-from protocols import controllers, manifest, pack, tables
+from protocols.trials import controllers, manifest, tables
+from protocols.storage import pack
 
 pytestmark = pytest.mark.shipped
 
@@ -68,7 +69,7 @@ def test_footfall_parts_hold_each_trials_footfalls_and_no_others():
 
 def test_the_study_trials_have_the_default_seeds():
   # A replication seed (protocols.run --seed N) must leave the default, 0, the study's.
-  from protocols import replay  # pylint: disable=import-outside-toplevel
+  from protocols.watching import replay  # pylint: disable=import-outside-toplevel
   entries = _manifest()["procedures"]
   assert _manifest().get("seed", 0) == 0
   with open(os.path.join(STUDY, "trials.csv"), newline="") as f:

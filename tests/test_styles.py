@@ -1,7 +1,7 @@
 """One controller -> (colour, line style, marker) assignment for every figure."""
 import pytest
 
-from protocols import styles
+from protocols.analysis import styles
 
 
 def _pairs(assigned):

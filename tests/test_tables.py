@@ -1,7 +1,7 @@
 """Crash-safe append-only tables: torn lines, orphans, headers."""
 import pytest
 
-from protocols import tables
+from protocols.trials import tables
 
 
 def _table(tmp_path):
@@ -80,7 +80,7 @@ def test_results_open_drops_orphan_footfalls_and_refuses_duplicates(tmp_path):
 
 def test_a_trial_row_with_stumbles_reads_back_with_its_types(tmp_path):
   import dataclasses  # pylint: disable=import-outside-toplevel
-  from protocols import controllers, fake_world, procedures, trial  # pylint: disable=import-outside-toplevel
+  from protocols.trials import controllers, fake_world, procedures, trial  # pylint: disable=import-outside-toplevel
   procedure = procedures.get("gaps", levels=2, trials=1)
   result = trial.run_trial(fake_world.make_scene(procedure, 0), controllers.ZeroController(),
                            procedure.trial(0, 0), procedure, "zero")

@@ -7,10 +7,11 @@ import shutil
 import pytest
 
 from agents import composition
-from protocols import controllers, trajectory
+from protocols.trials import controllers
+from protocols.analysis import trajectory
 from test_composition import toy_network
 
-FAKE = "protocols.fake_world:make_scene"
+FAKE = "protocols.trials.fake_world:make_scene"
 TASK = "visual_single_slopes"
 
 

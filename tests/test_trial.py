@@ -6,7 +6,7 @@ import dm_env
 import numpy as np
 import pytest
 
-from protocols import geometry, controllers, fake_world, procedures, trial
+from protocols.trials import geometry, controllers, fake_world, procedures, trial
 
 GAP = geometry.Apparatus("gap", 0.0, 0.2)
 

@@ -28,7 +28,7 @@ def main(argv=None):
   args = parser.parse_args(argv)
   # pylint: disable=import-outside-toplevel
   import agents
-  from protocols import controllers as controllers_lib, measures, procedures, trial
+  from protocols.trials import controllers as controllers_lib, measures, procedures, trial
   procedure = procedures.get(args.procedure, args.size)
   first, _, last = args.levels.partition(":")
   levels = range(int(first), int(last))

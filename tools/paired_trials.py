@@ -23,7 +23,7 @@ import sys
 import numpy as np
 from scipy import stats
 
-from protocols import tables
+from protocols.trials import tables
 
 MEASURES = ("approach_speed", "speed_on_obstacle", "last_step_placement", "step_length_1")
 

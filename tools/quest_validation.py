@@ -3,7 +3,7 @@
   python tools/quest_validation.py [--pairs slopes:framework_blind,gaps:visual_multi,...]
       [--trials 40] [--out DIR] [--study study]
 
-Runs `--procedure quest` (protocols.quest, the real world) on each
+Runs `--procedure quest` (protocols.trials.quest, the real world) on each
 obstacle:controller pair, default framework_blind and visual_multi on each
 of the four obstacles, each pair in its own results directory under --out
 (resumable: a rerun skips what is done), and prints a markdown table: QUEST+'s
@@ -52,8 +52,8 @@ def sweep_thresholds(study):
 
 def run_pair(obstacle, controller, trials, out, controllers_dir, backend):
   """Runs (or resumes) one QUEST+; returns (trials run, Estimate)."""
-  from protocols import controllers as controllers_lib  # pylint: disable=import-outside-toplevel
-  from protocols import quest  # pylint: disable=import-outside-toplevel
+  from protocols.trials import controllers as controllers_lib  # pylint: disable=import-outside-toplevel
+  from protocols.trials import quest  # pylint: disable=import-outside-toplevel
   procedure = quest.procedure(obstacle, trials=trials)
   refs = controllers_lib.resolve([os.path.join(controllers_dir, controller)])
   extra = dict(backend=backend) if backend else {}

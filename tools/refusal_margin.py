@@ -1,4 +1,4 @@
-"""How near did any trial come to the stand-still refusal (protocols.outcomes)?
+"""How near did any trial come to the stand-still refusal (protocols.trials.outcomes)?
 
   python tools/refusal_margin.py study/ [--window 2.0]
 
@@ -24,7 +24,7 @@ import sys
 
 import numpy as np
 
-from protocols import outcomes, tables
+from protocols.trials import outcomes, tables
 
 KEY = ("procedure", "levels", "level_index", "controller", "trial_index")
 DT = 0.02  # s, the control step

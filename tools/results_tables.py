@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from protocols import measures, tables
+from protocols.trials import measures, tables
 
 MEASURES = (("speed_on_obstacle", "on/over m/s"), ("approach_speed", "last 2 steps m/s"),
             ("last_step_placement", "placement m"), ("step_length_1", "last step m"))

@@ -19,8 +19,8 @@ import os
 
 import numpy as np
 
-from protocols import measures
-from protocols import trial as trial_lib
+from protocols.trials import measures
+from protocols.trials import trial as trial_lib
 
 TRIAL_COLUMNS = (
     "procedure", "apparatus", "levels", "level_index", "difficulty", "natural_value",

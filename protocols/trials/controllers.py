@@ -24,14 +24,15 @@ import os
 
 import numpy as np
 
+import protocols
+
 SCRIPTED_PREFIX = "scripted:"
 PYTHON_PREFIX = "python:"
 CHECKPOINT_SUFFIX = ".npz"
 # agents.training.SNAPSHOT_DIR, not imported: naming must not pull in JAX.
 SNAPSHOT_DIR = "snapshots"
 CONTROLLERS_VARIABLE = "CASSIE_SUITE_CONTROLLERS"
-_CHECKOUT_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                             "controllers")
+_CHECKOUT_DIR = os.path.join(protocols.CHECKOUT_DIR, "controllers")
 
 
 def shipped_dir():

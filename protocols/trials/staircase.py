@@ -46,8 +46,9 @@ from typing import List, Optional
 
 import numpy as np
 
-from protocols import procedures, psychometric, tables
-from protocols import run as run_lib
+from protocols.trials import procedures, tables
+from protocols.analysis import psychometric
+from protocols.trials import executor, sweep
 
 SUFFIX = "_staircase"
 GRID_LEVELS = 101
@@ -279,18 +280,18 @@ def restore_all(procedure_list, controller_refs, out):
 
 # --- Running. ----------------------------------------------------------------------
 
-def run(procedure_list, controller_refs, out, workers=1, backend=run_lib.DEFAULT_BACKEND,
+def run(procedure_list, controller_refs, out, workers=1, backend=sweep.DEFAULT_BACKEND,
         progress=True, argv=None):
   """Runs or resumes one staircase per procedure (StaircaseProcedure) and
-  controller; returns their trial rows, as protocols.run.run does.
+  controller; returns their trial rows, as protocols.sweep.run does.
 
-  `workers` is accepted for run.run's signature and not used (see module).
+  `workers` is accepted for sweep.run's signature and not used (see module).
   """
   del workers
   for p in procedure_list:
     if not isinstance(p, StaircaseProcedure):
       raise ValueError(f"{p.name} is not a staircase procedure (staircase.procedure makes one)")
-  with run_lib.results_directory(out):
+  with sweep.results_directory(out):
     return _run_holding(procedure_list, controller_refs, out, backend, progress, argv)
 
 
@@ -298,14 +299,14 @@ def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
   results = tables.Results(out)
   completed = results.open()
   # As protocols.run: refused now, written as controllers produce rows.
-  recorder = run_lib.open_manifest(out, procedure_list, controller_refs, backend, argv,
+  recorder = sweep.open_manifest(out, procedure_list, controller_refs, backend, argv,
                                    completed)
   refs = {ref.name: ref for ref in controller_refs}
   staircases = restore_all(procedure_list, controller_refs, out)
   # The bar counts the whole budget of each unfinished staircase; one that
   # decides earlier gives its unused trials back.
   planned = lambda s: len(s.history) if s.finished else max(s.budget, len(s.history))
-  bar = run_lib.Progress(sum(planned(s) for _, _, s in staircases),
+  bar = sweep.Progress(sum(planned(s) for _, _, s in staircases),
                          sum(len(s.history) for _, _, s in staircases), enabled=progress)
   worker = None
   try:
@@ -314,8 +315,8 @@ def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
       while not staircase.finished:
         trial = staircase.next_trial
         if worker is None:  # only when a trial is due: a finished run imports nothing
-          worker = run_lib._Worker(backend)  # pylint: disable=protected-access
-        chunk = run_lib.Chunk(p, refs[name], trial.level_index, (trial.trial_index,))
+          worker = executor.Worker(backend)  # pylint: disable=protected-access
+        chunk = executor.Chunk(p, refs[name], trial.level_index, (trial.trial_index,))
         (result,) = worker.run(chunk)
         recorder.record(result.controller)
         results.record(result)
@@ -324,7 +325,7 @@ def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
       bar.total -= expected - len(staircase.history)
   finally:
     bar.close()
-  return run_lib.read_rows(results.trials.path, procedure_list, controller_refs)
+  return sweep.read_rows(results.trials.path, procedure_list, controller_refs)
 
 
 def summary(procedure_list, controller_refs, out):

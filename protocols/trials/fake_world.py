@@ -2,7 +2,7 @@
 
 It lets the runner, the tables and the figure be exercised quickly and
 without cassie_suite: `python -m protocols.run slopes --controllers
-scripted:zero --backend protocols.fake_world:make_scene`. Its numbers mean
+scripted:zero --backend protocols.trials.fake_world:make_scene`. Its numbers mean
 nothing about Cassie.
 
 The stand-in walks straight at 0.8 m/s whatever the action, with alternating
@@ -24,8 +24,8 @@ import time
 import dm_env
 import numpy as np
 
-from protocols import geometry
-from protocols import trial as trial_lib
+from protocols.trials import geometry
+from protocols.trials import trial as trial_lib
 
 SPEED = 0.8
 STEP_PERIOD = 0.4
@@ -57,7 +57,7 @@ def study_apparatus(kind, d):
 
 
 class FakeScene:
-  """A scene (see protocols.trial) driven by kinematics, not physics."""
+  """A scene (see protocols.trials.trial) driven by kinematics, not physics."""
 
   control_timestep = DT
 

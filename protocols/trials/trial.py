@@ -2,7 +2,7 @@
 
 A scene is the environment side of a trial, injected so that the trial does
 not care whether it is cassie_suite's world (WorldScene) or a stand-in
-(protocols.fake_world). A scene has:
+(protocols.trials.fake_world). A scene has:
   apparatus: a geometry.Apparatus of the current difficulty;
   control_timestep: s per control step;
   begin(spec) -> dm_env.TimeStep: seeds and resets for TrialSpec `spec`,
@@ -15,7 +15,7 @@ A scene factory, make_scene(procedure, level_index, task_name[, task_options])
 called once per difficulty level (one MJCF compile per level).
 
 A controller has reset() and act(timestep) -> action (agents.load_controller
-returns one; protocols.controllers has scripted ones).
+returns one; protocols.trials.controllers has scripted ones).
 """
 import dataclasses
 import math
@@ -25,9 +25,9 @@ from typing import Tuple
 import numpy as np
 
 from cassie_suite.tasks import termination
-from protocols import geometry
-from protocols import footfalls as footfalls_lib
-from protocols import measures, outcomes, procedures
+from protocols.trials import geometry
+from protocols.trials import footfalls as footfalls_lib
+from protocols.trials import measures, outcomes, procedures
 
 
 def control_time(steps, control_timestep):

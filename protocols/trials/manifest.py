@@ -19,7 +19,8 @@ import os
 import platform
 import sys
 
-from protocols import footfalls, measures, outcomes
+import protocols
+from protocols.trials import footfalls, measures, outcomes
 
 FORMAT = 1
 PACKAGES = ("cassie-suite", "numpy", "mujoco", "dm-control", "dm-env", "jax", "jaxlib",
@@ -39,7 +40,7 @@ def versions():
 
 def _commit():
   """The repository's commit, read from .git without running git ('' if none)."""
-  git = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), ".git")
+  git = os.path.join(protocols.CHECKOUT_DIR, ".git")
   try:
     with open(os.path.join(git, "HEAD")) as f:
       head = f.read().strip()

@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-from protocols import footfalls as footfalls_lib
+from protocols.trials import footfalls as footfalls_lib
 
 MIN_REGION_LENGTH = 0.1  # m
 STEP_LENGTHS = 3

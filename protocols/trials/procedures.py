@@ -25,7 +25,7 @@ from typing import Tuple
 
 import numpy as np
 
-from protocols import footfalls, outcomes
+from protocols.trials import footfalls, outcomes
 
 NAMES = ("slopes", "dropoffs", "gaps", "bridges")
 APPARATUS = {"slopes": "slope", "dropoffs": "dropoff", "gaps": "gap", "bridges": "bridge"}

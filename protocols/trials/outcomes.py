@@ -51,7 +51,7 @@ END_REASONS = {
 }
 # Criteria added after results had been written (refusal, issue 32): a
 # manifest entry without them was judged before they existed
-# (protocols.manifest reads it at their defaults).
+# (protocols.trials.manifest reads it at their defaults).
 ADDED_CRITERIA = ("still_time", "still_speed")
 
 

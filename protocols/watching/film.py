@@ -12,7 +12,7 @@ from typing import Optional
 
 import numpy as np
 
-from protocols import trial
+from protocols.trials import trial
 
 
 class NoGL(RuntimeError):
@@ -170,7 +170,7 @@ class FilmedScene:
   def __init__(self, scene, film, criteria):
     if getattr(getattr(scene, "env", None), "physics", None) is None:
       raise ValueError("filming needs a scene with physics (the world's, "
-                       "protocols.trial:make_world_scene); this backend has none")
+                       "protocols.trials.trial:make_world_scene); this backend has none")
     self._scene, self._film, self._criteria = scene, film, criteria
     self._dt = float(scene.control_timestep)
     self._video_stride = _stride(1.0 / film.fps, self._dt)

@@ -3,14 +3,14 @@
   python -m protocols.run slopes --procedure quest [--levels 101] [--trials 40] ...
   (needs the quest extra: pip install -e ".[quest]")
 
-The staircase (protocols.staircase) moves by rules; QUEST+ keeps a posterior
+The staircase (protocols.trials.staircase) moves by rules; QUEST+ keeps a posterior
 over the affordance function's parameters and runs each next trial where
 the expected entropy of that posterior after the outcome is lowest. It
 stops when the budget (--trials, default 40) is spent and reports the
 thresholds at the project's criteria (psychometric.CRITERIA: 50 % and the
 Adolph lab's 67 %) from the posterior.
 
-The function is ours (protocols.psychometric), not an approximation of it.
+The function is ours (protocols.analysis.psychometric), not an approximation of it.
 Ours is P(success | d) = (1 - lapse) * (1 - Phi((d - midpoint) / width)),
 so P(failure | d) = lapse + (1 - lapse) * Phi((d - midpoint) / width):
 questplus's 'norm_cdf', gamma + (1 - gamma - delta) * Phi((x - mean) / sd),
@@ -70,8 +70,9 @@ from typing import List, Tuple
 
 import numpy as np
 
-from protocols import procedures, psychometric, tables
-from protocols import run as run_lib
+from protocols.trials import procedures, tables
+from protocols.analysis import psychometric
+from protocols.trials import executor, sweep
 
 SUFFIX = "_quest"
 GRID_LEVELS = 101
@@ -357,10 +358,10 @@ def restore_all(procedure_list, controller_refs, out):
 
 # --- Running. ----------------------------------------------------------------------
 
-def run(procedure_list, controller_refs, out, workers=1, backend=run_lib.DEFAULT_BACKEND,
+def run(procedure_list, controller_refs, out, workers=1, backend=sweep.DEFAULT_BACKEND,
         progress=True, argv=None):
   """Runs or resumes one QUEST+ per procedure (QuestProcedure) and controller;
-  returns their trial rows, as protocols.run.run does. `workers` is unused.
+  returns their trial rows, as protocols.sweep.run does. `workers` is unused.
 
   Raises:
     ImportError: if questplus is not installed (before any file is touched).
@@ -371,7 +372,7 @@ def run(procedure_list, controller_refs, out, workers=1, backend=run_lib.DEFAULT
   for p in procedure_list:
     if not isinstance(p, QuestProcedure):
       raise ValueError(f"{p.name} is not a QUEST+ procedure (quest.procedure makes one)")
-  with run_lib.results_directory(out):
+  with sweep.results_directory(out):
     return _run_holding(procedure_list, controller_refs, out, backend, progress, argv)
 
 
@@ -379,11 +380,11 @@ def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
   results = tables.Results(out)
   completed = results.open()
   # As protocols.run: refused now, written as controllers produce rows.
-  recorder = run_lib.open_manifest(out, procedure_list, controller_refs, backend, argv,
+  recorder = sweep.open_manifest(out, procedure_list, controller_refs, backend, argv,
                                    completed)
   refs = {ref.name: ref for ref in controller_refs}
   quests = restore_all(procedure_list, controller_refs, out)
-  bar = run_lib.Progress(sum(max(q.budget, len(q.history)) for _, _, q in quests),
+  bar = sweep.Progress(sum(max(q.budget, len(q.history)) for _, _, q in quests),
                          sum(len(q.history) for _, _, q in quests), enabled=progress)
   worker = None
   try:
@@ -391,8 +392,8 @@ def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
       while not quest.finished:
         trial = quest.next_trial
         if worker is None:  # only when a trial is due: a finished run imports nothing
-          worker = run_lib._Worker(backend)  # pylint: disable=protected-access
-        chunk = run_lib.Chunk(p, refs[name], trial.level_index, (trial.trial_index,))
+          worker = executor.Worker(backend)  # pylint: disable=protected-access
+        chunk = executor.Chunk(p, refs[name], trial.level_index, (trial.trial_index,))
         (result,) = worker.run(chunk)
         recorder.record(result.controller)
         results.record(result)
@@ -400,7 +401,7 @@ def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
         bar.advance()
   finally:
     bar.close()
-  return run_lib.read_rows(results.trials.path, procedure_list, controller_refs)
+  return sweep.read_rows(results.trials.path, procedure_list, controller_refs)
 
 
 def _interval(threshold):

@@ -1,0 +1,1 @@
+"""Storage upkeep of results directories: packing footfalls, retiring a reshipped controller's rows."""

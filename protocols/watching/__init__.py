@@ -1,0 +1,1 @@
+"""Watching trials: exact replay, film (filmstrip, MP4) and gait carpets."""

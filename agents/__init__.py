@@ -1,19 +1,19 @@
 """agents: the learner of cassie-suite (recurrent PPO, JAX/Haiku, Acme-style).
 
 The package root stays light on purpose: environment worker processes import
-`agents.vector_env` and must not pay for importing JAX. Heavier pieces load on
+`agents.training.vector_env` and must not pay for importing JAX. Heavier pieces load on
 first use.
 """
 
 
 import importlib
 
-# The checkpoint a run directory holds (written by `agents.training`).
+# The checkpoint a run directory holds (written by `agents.training.trainer`).
 CHECKPOINT_NAME = 'checkpoint.npz'
 
 
 def load_controller(path, deterministic=True, blind=None):
-  """Builds the controller at `path` (`agents.composition.build`).
+  """Builds the controller at `path` (`agents.controllers.composition.build`).
 
   Args:
     path: a controller directory (its controller.json says how its parts
@@ -29,7 +29,7 @@ def load_controller(path, deterministic=True, blind=None):
     An `agents.core.Controller`: `reset()` and `act(timestep) -> action`,
     usable in a plain dm_env loop.
   """
-  from agents import composition  # pylint: disable=g-import-not-at-top
+  from agents.controllers import composition  # pylint: disable=g-import-not-at-top
   return composition.build(path, deterministic=deterministic, blind=blind)
 
 

@@ -64,7 +64,7 @@ class Controller(abc.ABC):
   time step at a time, no batching, no learning.
 
   Every part of a composed controller (a policy network, a skill switch, a
-  feedback wrapper, a residual on its base) is one; `agents.composition`
+  feedback wrapper, a residual on its base) is one; `agents.controllers.composition`
   builds them from a directory's controller.json.
   """
 

@@ -174,7 +174,7 @@ def main(argv=None):
                  "with --out DIR")
   # The checkpoint loader; imported here so the module stays light.
   import agents  # pylint: disable=g-import-not-at-top
-  from agents import checkpoint, composition  # pylint: disable=g-import-not-at-top
+  from agents.controllers import checkpoint, composition  # pylint: disable=g-import-not-at-top
   try:
     controller = agents.load_controller(args.controller)
   except (checkpoint.CheckpointError, ValueError) as error:

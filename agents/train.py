@@ -14,7 +14,7 @@ the end). `--resume`
 continues from checkpoint.npz with the task options it recorded (an --env
 given must repeat them); with the same seed the result is the same as an
 uninterrupted run. A visual task trains a residual controller
-(`agents.residual`) on a frozen blind controller: by default the study's,
+(`agents.controllers.residual`) on a frozen blind controller: by default the study's,
 the shipped controllers/framework_blind (`--blind` names another, `--blind
 none` trains a visual policy from scratch); a stage started with --init-from
 sits on its source's base. A resumed residual run finds its blind
@@ -257,7 +257,7 @@ def default_base(task: str, source: typing.Optional[dict] = None,
     CheckpointError: the source's base is missing or changed.
     FileNotFoundError: the study's base is not there.
   """
-  from agents import composition  # pylint: disable=g-import-not-at-top
+  from agents.controllers import composition  # pylint: disable=g-import-not-at-top
   if task == 'blind':
     return None
   if source is not None:
@@ -279,8 +279,8 @@ def with_interface_of(blind: str, overrides: dict) -> dict:
   what it was trained on (e.g. `observe_velocity`); --env may repeat such
   an option but not contradict it.
   """
-  from agents import composition  # pylint: disable=g-import-not-at-top
-  from agents import controller as controller_lib  # pylint: disable=g-import-not-at-top
+  from agents.controllers import composition  # pylint: disable=g-import-not-at-top
+  from agents.controllers import controller as controller_lib  # pylint: disable=g-import-not-at-top
   options = controller_lib.task_options_of(composition.base_policy(blind).metadata)
   for name, value in options.items():
     if name in overrides and overrides[name] != value:
@@ -295,9 +295,8 @@ def main(argv=None) -> int:
   # Training never renders; without this dm_control probes for a display.
   os.environ.setdefault('MUJOCO_GL', 'disable')
   # pylint: disable=g-import-not-at-top
-  from agents import checkpoint
-  from agents import composition
-  from agents import training
+  from agents.controllers import checkpoint
+  from agents.training import trainer
   try:
     import cassie_suite
   except ImportError as error:
@@ -305,15 +304,6 @@ def main(argv=None) -> int:
   if args.task not in cassie_suite.ALL_TASKS:
     parser.error(f'unknown task {args.task!r}; choose from '
                  f'{", ".join(cassie_suite.ALL_TASKS)}')
-  checkpoint_path = os.path.join(args.workdir, agents.CHECKPOINT_NAME)
-  seed = args.seed
-  no_base = args.blind is not None and args.blind.lower() == NO_BASE
-  blind = None if no_base else args.blind
-  source = source_path = None  # an --init-from checkpoint's metadata, path
-  from agents import residual
-  command_offset = (residual.CommandOffset(limit=args.command_offset,
-                                           gain=args.command_offset_gain)
-                    if args.command_offset is not None else None)
   if args.command_offset_gain != 1.0 and args.command_offset is None and not args.resume:
     parser.error('--command-offset-gain goes with --command-offset')
   try:
@@ -327,88 +317,116 @@ def main(argv=None) -> int:
     parser.error('--fresh-optimizer goes with --init-from (a resumed run '
                  'keeps its optimiser; a first stage has a fresh one)')
   try:
-    if args.resume:
-      # An assisted run cannot resume: the hand fades with each
-      # environment's own step count, which the checkpoint does not hold.
-      assisted_error = ('--resume cannot continue a run with --env assistance '
-                        '(its fade restarts with the environments); start a new '
-                        'stage from the checkpoint with --init-from instead')
-      if overrides.get('assistance') is not None:
-        parser.error(assisted_error)
-      if args.init_from:
-        parser.error('--init-from starts a new run; it cannot be combined '
-                     'with --resume')
-      if args.set:
-        parser.error('--set cannot change a run being resumed; its config '
-                     'comes from the checkpoint')
-      metadata = checkpoint.read_metadata(checkpoint_path)
-      config = config_lib.PPOConfig.from_dict(metadata['config'])
-      if not args.env:  # the run's own task options, as recorded
-        overrides = {k: tuple(v) if isinstance(v, list) else v
-                     for k, v in (metadata.get('task_overrides') or {}).items()}
-      if overrides.get('assistance') is not None:
-        parser.error(assisted_error)
-      if seed is None:
-        seed = int(metadata['seed'])
-      if 'blind' in metadata:
-        if no_base:
-          parser.error(f'--blind {NO_BASE}: {checkpoint_path} is a residual; a '
-                       'resumed run keeps its base')
-        blind = composition.recorded_base(metadata, checkpoint_path, blind)
-      if args.command_offset is not None or args.command_offset_gain != 1.0:
-        parser.error('--command-offset cannot change a run being resumed; '
-                     'it keeps the one it recorded')
-      command_offset = residual.CommandOffset.from_dict(metadata.get('command_offset'))
-    elif args.init_from:
-      # A stage continues its source's settings; --set says what changes.
-      from agents import controller as controller_lib
-      source_path = controller_lib.resolve_checkpoint_path(args.init_from)
-      source = checkpoint.read_metadata(source_path)
-      config = config_from_overrides(
-          args.set, base=config_lib.PPOConfig.from_dict(source['config']))
-    else:
-      config = config_from_overrides(args.set)
-    if args.blind is None and not args.resume:
-      blind = default_base(args.task, source, source_path)
-      if blind is not None:
-        whose = 'its source\'s' if source else 'the study\'s'
-        print(f'{args.task}: a residual on {blind}, {whose} base (--blind {NO_BASE}: '
-              'a visual policy from scratch)')
+    run = _resumed_run(parser, args, overrides) if args.resume else _new_run(args, overrides)
   except (ValueError, KeyError, checkpoint.CheckpointError) as error:
     parser.error(str(error))
   except FileNotFoundError as error:
     print(f'error: {error}', file=sys.stderr)
     return 2
-  if command_offset is not None and blind is None:
+  if run['command_offset'] is not None and run['blind'] is None:
     parser.error('--command-offset goes with --blind: it is an output of a residual')
-  if blind is not None:
+  if run['blind'] is not None:
     try:
-      overrides = with_interface_of(blind, overrides)
+      run['overrides'] = with_interface_of(run['blind'], run['overrides'])
     except checkpoint.CheckpointError as error:  # e.g. no file there
       print(f'error: {error}', file=sys.stderr)
       return 2
     except ValueError as error:
       parser.error(str(error))
-  seed = 0 if seed is None else seed
   try:
-    training.train(
-        functools.partial(cassie_suite.load, args.task, **overrides), args.task, config,
-        args.workdir, args.samples, seed=seed, resume=args.resume,
+    trainer.train(
+        functools.partial(cassie_suite.load, args.task, **run['overrides']), args.task,
+        run['config'], args.workdir, args.samples, seed=run['seed'], resume=args.resume,
         num_workers=args.num_workers,
         checkpoint_interval_seconds=60.0 * args.checkpoint_minutes,
         eval_episodes=args.eval_episodes, show_progress=not args.no_progress,
-        task_overrides=overrides, blind=blind, init_from=args.init_from,
+        task_overrides=run['overrides'], blind=run['blind'], init_from=args.init_from,
         fresh_optimizer=args.fresh_optimizer, snapshot_samples=args.snapshot_every,
-        executor=args.executor, address=args.address, command_offset=command_offset)
+        executor=args.executor, address=args.address, command_offset=run['command_offset'])
   except (FileExistsError, FileNotFoundError, ImportError,
           checkpoint.CheckpointError) as error:
     print(f'error: {error}', file=sys.stderr)
     return 2
   except KeyboardInterrupt:
     print(f'\ninterrupted; resume with --resume (last checkpoint: '
-          f'{checkpoint_path})', file=sys.stderr)
+          f'{os.path.join(args.workdir, agents.CHECKPOINT_NAME)})', file=sys.stderr)
     return 130
   return 0
+
+
+def _new_run(args, overrides):
+  """A new run's settings: the config from --set (on an --init-from
+  source's), the base from --blind or the study's default for the task."""
+  # pylint: disable=import-outside-toplevel
+  from agents.controllers import checkpoint
+  from agents.controllers import controller as controller_lib
+  from agents.controllers import residual
+  source = source_path = None  # an --init-from checkpoint's metadata, path
+  if args.init_from:
+    # A stage continues its source's settings; --set says what changes.
+    source_path = controller_lib.resolve_checkpoint_path(args.init_from)
+    source = checkpoint.read_metadata(source_path)
+    config = config_from_overrides(
+        args.set, base=config_lib.PPOConfig.from_dict(source['config']))
+  else:
+    config = config_from_overrides(args.set)
+  blind = None if _no_base(args) else args.blind
+  if args.blind is None:
+    blind = default_base(args.task, source, source_path)
+    if blind is not None:
+      whose = 'its source\'s' if source else 'the study\'s'
+      print(f'{args.task}: a residual on {blind}, {whose} base (--blind {NO_BASE}: '
+            'a visual policy from scratch)')
+  command_offset = (residual.CommandOffset(limit=args.command_offset,
+                                           gain=args.command_offset_gain)
+                    if args.command_offset is not None else None)
+  return dict(config=config, overrides=overrides, blind=blind, command_offset=command_offset,
+              seed=0 if args.seed is None else args.seed)
+
+
+def _resumed_run(parser, args, overrides):
+  """A resumed run's settings, as its checkpoint records them; refuses any
+  flag that would change them."""
+  # pylint: disable=import-outside-toplevel
+  from agents.controllers import checkpoint
+  from agents.controllers import composition
+  from agents.controllers import residual
+  checkpoint_path = os.path.join(args.workdir, agents.CHECKPOINT_NAME)
+  # An assisted run cannot resume: the hand fades with each environment's
+  # own step count, which the checkpoint does not hold.
+  assisted_error = ('--resume cannot continue a run with --env assistance '
+                    '(its fade restarts with the environments); start a new '
+                    'stage from the checkpoint with --init-from instead')
+  if overrides.get('assistance') is not None:
+    parser.error(assisted_error)
+  if args.init_from:
+    parser.error('--init-from starts a new run; it cannot be combined with --resume')
+  if args.set:
+    parser.error('--set cannot change a run being resumed; its config '
+                 'comes from the checkpoint')
+  metadata = checkpoint.read_metadata(checkpoint_path)
+  config = config_lib.PPOConfig.from_dict(metadata['config'])
+  if not args.env:  # the run's own task options, as recorded
+    overrides = {k: tuple(v) if isinstance(v, list) else v
+                 for k, v in (metadata.get('task_overrides') or {}).items()}
+  if overrides.get('assistance') is not None:
+    parser.error(assisted_error)
+  blind = None if _no_base(args) else args.blind
+  if 'blind' in metadata:
+    if _no_base(args):
+      parser.error(f'--blind {NO_BASE}: {checkpoint_path} is a residual; a '
+                   'resumed run keeps its base')
+    blind = composition.recorded_base(metadata, checkpoint_path, blind)
+  if args.command_offset is not None or args.command_offset_gain != 1.0:
+    parser.error('--command-offset cannot change a run being resumed; '
+                 'it keeps the one it recorded')
+  return dict(config=config, overrides=overrides, blind=blind,
+              command_offset=residual.CommandOffset.from_dict(metadata.get('command_offset')),
+              seed=int(metadata['seed']) if args.seed is None else args.seed)
+
+
+def _no_base(args):
+  return args.blind is not None and args.blind.lower() == NO_BASE
 
 
 if __name__ == '__main__':

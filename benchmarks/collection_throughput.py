@@ -30,9 +30,9 @@ sys.path.insert(0, _ROOT)
 # are imported here; JAX and the learner come in `_make_agent`.
 # pylint: disable=g-import-not-at-top,wrong-import-position
 import cassie_suite
-from agents import environment_loop
-from agents import mirror
-from agents import vector_env
+from agents.training import environment_loop
+from agents.ppo import mirror
+from agents.training import vector_env
 from agents.ppo import config as config_lib
 # pylint: enable=g-import-not-at-top,wrong-import-position
 

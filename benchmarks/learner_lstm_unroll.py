@@ -1,7 +1,7 @@
 """Learner step with the layer-wise LSTM unroll against `hk.LSTM`'s, same run.
 
 The learner unrolls actor, mirrored actor and critic over every training
-sequence in every epoch. `agents.networks.unroll` runs each LSTM layer over
+sequence in every epoch. `agents.ppo.networks.unroll` runs each LSTM layer over
 the whole sequence, with the input's share of the gates one matrix product
 before the scan; the baseline is the same parameters through
 `hk.dynamic_unroll` of `hk.DeepRNN([hk.LSTM, ...])` under `hk.ResetCore`,
@@ -57,7 +57,7 @@ def synthetic_rollout(config, observation_size, action_size, zero_state,
 def time_learner(unroll, config, observation_size, action_size, maps,
                  repeats):
   from unittest import mock  # pylint: disable=g-import-not-at-top
-  from agents import networks as networks_lib  # pylint: disable=g-import-not-at-top
+  from agents.ppo import networks as networks_lib  # pylint: disable=g-import-not-at-top
   from agents.ppo import learning  # pylint: disable=g-import-not-at-top
   with mock.patch.object(networks_lib, 'unroll', unroll):
     networks = networks_lib.make_networks(observation_size, action_size,
@@ -86,9 +86,9 @@ def main():
   import dataclasses
   import numpy as np
   import cassie_suite
-  from agents import mirror
-  from agents import networks as networks_lib
-  from agents import observations
+  from agents.ppo import mirror
+  from agents.ppo import networks as networks_lib
+  from agents.controllers import observations
   from agents.ppo import config as config_lib
 
   env = cassie_suite.load(args.task, seed=0)

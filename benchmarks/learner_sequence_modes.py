@@ -32,10 +32,10 @@ def main():
   # pylint: disable=g-import-not-at-top
   import numpy as np
   import cassie_suite
-  from agents import environment_loop
-  from agents import mirror
-  from agents import networks as networks_lib
-  from agents import vector_env
+  from agents.training import environment_loop
+  from agents.ppo import mirror
+  from agents.ppo import networks as networks_lib
+  from agents.training import vector_env
   from agents.ppo import agent as agent_lib
   from agents.ppo import config as config_lib
   from agents.ppo import learning

@@ -38,17 +38,18 @@ def _run(executor, args, workdir, task=None):
   (of `task` from scratch if given, else of args.task's residual)."""
   # pylint: disable=import-outside-toplevel
   import cassie_suite
-  from agents import loggers, train, training
+  from agents.training import loggers, trainer
+  from agents import train
   blind = None if task else args.blind
   task = task or args.task
   overrides = train.with_interface_of(blind, _task_overrides(args)) if blind else {}
   config = train.config_from_overrides(args.set)
-  training.train(functools.partial(cassie_suite.load, task, **overrides), task,
+  trainer.train(functools.partial(cassie_suite.load, task, **overrides), task,
                  config, workdir, args.iterations * config.samples_per_iteration,
                  num_workers=args.workers, blind=blind, task_overrides=overrides,
                  executor=executor, eval_episodes=0, show_progress=False,
                  log=lambda _: None)
-  rows = loggers.read_csv(os.path.join(workdir, training.METRICS_NAME))[1:]
+  rows = loggers.read_csv(os.path.join(workdir, trainer.METRICS_NAME))[1:]
   per_iteration = config.samples_per_iteration
   totals = [per_iteration / float(r['steps_per_second']) for r in rows]
   learner = [float(r['learner_seconds']) for r in rows]
@@ -71,7 +72,10 @@ def _run_stepwise(args):
   # pylint: disable=import-outside-toplevel
   import time
   import cassie_suite
-  from agents import composition, environment_loop, mirror, observations, train, vector_env
+  from agents.controllers import composition, observations
+  from agents.training import environment_loop, vector_env
+  from agents.ppo import mirror
+  from agents import train
   from agents.ppo import agent as agent_lib
   overrides = train.with_interface_of(args.blind, _task_overrides(args))
   config = train.config_from_overrides(args.set)

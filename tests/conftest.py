@@ -1,9 +1,22 @@
+import atexit
 import os
+import shutil
 import signal
+import tempfile
 
 import pytest
 
 os.environ.setdefault("MUJOCO_GL", "disable")
+
+# One XLA compilation cache for the session, this process and the workers it
+# spawns (they inherit the variables): many tests build the same tiny agent,
+# and without it each build compiles the update again. A compiled program is
+# the same program, so results do not change; the first build still compiles.
+if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+  _CACHE = tempfile.mkdtemp(prefix="cassie-suite-xla-")
+  atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
+  os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE
+  os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 
 def pytest_configure(config):

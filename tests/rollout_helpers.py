@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 import agents
-from agents import composition
-from agents import environment_loop
-from agents import mirror as mirror_lib
-from agents import observations
-from agents import residual
-from agents import rollout_workers
-from agents import training
-from agents import vector_env
+from agents.controllers import composition
+from agents.training import environment_loop
+from agents.ppo import mirror as mirror_lib
+from agents.controllers import observations
+from agents.controllers import residual
+from agents.training import rollout_workers
+from agents.training import trainer
+from agents.training import vector_env
 from agents.ppo import agent as agent_lib
 from agents.ppo import config as config_lib
 
@@ -34,7 +34,7 @@ QUIET = dict(eval_episodes=0, show_progress=False, log=lambda _: None)
 @pytest.fixture(scope='module')
 def blind_path(tmp_path_factory):
   workdir = str(tmp_path_factory.mktemp('blind'))
-  training.train(functools.partial(cassie_suite.load, 'blind'), 'blind',
+  trainer.train(functools.partial(cassie_suite.load, 'blind'), 'blind',
                  config_lib.PPOConfig(**TINY), workdir, 1, num_workers=0, **QUIET)
   return os.path.join(workdir, agents.CHECKPOINT_NAME)
 

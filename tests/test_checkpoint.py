@@ -7,9 +7,9 @@ import zipfile
 import numpy as np
 import pytest
 
-from agents import checkpoint
-from agents import loggers
-from agents import training
+from agents.controllers import checkpoint
+from agents.training import loggers
+from agents.training import trainer
 import toy_envs
 
 
@@ -103,7 +103,7 @@ def test_missing_and_foreign_files(tmp_path):
 def run(workdir, samples, resume):
   config = toy_envs.tiny_config(num_envs=2, rollout_length=32,
                                 sequence_length=16)
-  return training.train(toy_envs.PointMass, 'point_mass', config, str(workdir),
+  return trainer.train(toy_envs.PointMass, 'point_mass', config, str(workdir),
                      samples, seed=3, resume=resume, num_workers=0,
                      checkpoint_interval_seconds=0.0, eval_episodes=0,
                      show_progress=False, log=lambda _: None)
@@ -134,7 +134,7 @@ def test_resume_refuses_a_different_config(tmp_path):
   config = toy_envs.tiny_config(num_envs=2, rollout_length=32,
                                 sequence_length=16, learning_rate=0.5)
   with pytest.raises(checkpoint.CheckpointError, match="'config'"):
-    training.train(toy_envs.PointMass, 'point_mass', config, str(tmp_path), 128,
+    trainer.train(toy_envs.PointMass, 'point_mass', config, str(tmp_path), 128,
                 seed=3, resume=True, num_workers=0, eval_episodes=0,
                 show_progress=False, log=lambda _: None)
   with pytest.raises(FileExistsError, match='--resume'):
@@ -144,8 +144,8 @@ def test_resume_refuses_a_different_config(tmp_path):
 def test_a_rerun_after_a_crash_before_the_first_checkpoint_repeats_no_rows(tmp_path):
   # The crashed run: three iterations logged, no checkpoint, a save torn mid-write.
   with open(tmp_path / 'metrics.csv', 'w') as f:
-    f.write(','.join(training.METRIC_FIELDS) + '\n')
-    f.writelines(f'{i},{64 * i}' + ',' * (len(training.METRIC_FIELDS) - 2) + '\n'
+    f.write(','.join(trainer.METRIC_FIELDS) + '\n')
+    f.writelines(f'{i},{64 * i}' + ',' * (len(trainer.METRIC_FIELDS) - 2) + '\n'
                  for i in (1, 2, 3))
   with open(tmp_path / 'episodes.jsonl', 'w') as f:
     f.writelines(json.dumps({'iteration': i, 'samples': 64 * i}) + '\n' for i in (1, 2, 3))
@@ -171,12 +171,12 @@ def test_truncating_metrics_is_atomic(tmp_path, monkeypatch):
   def crash(*unused):
     raise KeyboardInterrupt  # a kill between writing the new file and publishing it
 
-  monkeypatch.setattr(training.os, 'replace', crash)
+  monkeypatch.setattr(trainer.os, 'replace', crash)
   with pytest.raises(KeyboardInterrupt):
-    training._truncate_metrics(path, 2)  # pylint: disable=protected-access
+    trainer._truncate_metrics(path, 2)  # pylint: disable=protected-access
   with open(path) as f:
     assert f.read() == 'iteration,samples\n1,64\n2,128\n3,192\n'  # untouched
   monkeypatch.undo()
-  training._truncate_metrics(path, 2)  # pylint: disable=protected-access
+  trainer._truncate_metrics(path, 2)  # pylint: disable=protected-access
   assert [r['iteration'] for r in loggers.read_csv(path)] == ['1', '2']
   assert os.listdir(tmp_path) == ['metrics.csv']

@@ -1,4 +1,4 @@
-"""Controllers built from controller.json (agents/composition.py), on toy networks."""
+"""Controllers built from controller.json (agents/controllers/composition.py), on toy networks."""
 import collections
 import json
 import os
@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 import agents
-from agents import checkpoint
-from agents import composition
-from agents import heading_hold
-from agents import networks as networks_lib
-from agents import residual
-from agents import standing
-from agents import turning
+from agents.controllers import checkpoint
+from agents.controllers import composition
+from agents.controllers import heading_hold
+from agents.ppo import networks as networks_lib
+from agents.controllers import residual
+from agents.controllers import standing
+from agents.controllers import turning
 from agents.ppo import config as config_lib
 
 BLIND = [["command", 3], ["state", 2]]

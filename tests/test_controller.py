@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import agents
-from agents import checkpoint
-from agents import training
+from agents.controllers import checkpoint
+from agents.training import trainer
 import toy_envs
 
 
@@ -17,7 +17,7 @@ def workdir(tmp_path_factory):
   path = tmp_path_factory.mktemp('run')
   config = toy_envs.tiny_config(num_envs=2, rollout_length=32,
                                 sequence_length=16)
-  training.train(toy_envs.PointMass, 'point_mass', config, str(path), 64,
+  trainer.train(toy_envs.PointMass, 'point_mass', config, str(path), 64,
                  seed=0, num_workers=0, eval_episodes=0, show_progress=False,
               log=lambda _: None)
   return path
@@ -98,7 +98,7 @@ def test_missing_checkpoint_is_a_clear_error(tmp_path):
 
 
 def test_task_options_are_the_interface_options_it_was_trained_with():
-  from agents import controller as controller_lib
+  from agents.controllers import controller as controller_lib
   metadata = {'task_overrides': {'stand_gait': True, 'min_reward': 0.4,
                                  'velocity_window': 0.7}}
   assert controller_lib.task_options_of(metadata) == {'stand_gait': True}

@@ -20,7 +20,7 @@ def test_the_task_is_the_controllers_own():
 
 
 def _toy_controller_dir(directory, content=b"same"):
-  from agents import composition
+  from agents.controllers import composition
   directory.mkdir()
   (directory / "params.npz").write_bytes(content)
   composition.write_spec(str(directory), {"root": {"kind": "network", "file": "params.npz"}})

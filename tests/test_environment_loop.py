@@ -5,10 +5,10 @@ import functools
 import numpy as np
 
 from agents import core
-from agents import counting
-from agents import environment_loop
-from agents import loggers
-from agents import vector_env
+from agents.training import counting
+from agents.training import environment_loop
+from agents.training import loggers
+from agents.training import vector_env
 import toy_envs
 
 

@@ -1,4 +1,4 @@
-"""The heading hold around a blind controller (agents/heading_hold.py)."""
+"""The heading hold around a blind controller (agents/controllers/heading_hold.py)."""
 import collections
 import dataclasses
 import json
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import agents
-from agents import checkpoint
+from agents.controllers import checkpoint
 from agents import evaluate
-from agents import heading_hold
+from agents.controllers import heading_hold
 
 LAYOUT = [["walker/robot_state", 35], ["command", 3], ["gait", 4], ["clock", 4]]
 SHIPPED = os.path.join(os.path.dirname(__file__), os.pardir, "controllers", "blind")
@@ -105,7 +105,7 @@ def test_bad_input_is_refused():
 
 def _hold_directory(directory, gains):
   """A controller directory: the shipped walking network in a heading hold."""
-  from agents import composition  # pylint: disable=import-outside-toplevel
+  from agents.controllers import composition  # pylint: disable=import-outside-toplevel
   os.makedirs(directory)
   shutil.copy(os.path.join(SHIPPED, "checkpoint.npz"), directory)
   root = {"kind": "network", "file": "checkpoint.npz"}

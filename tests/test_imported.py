@@ -1,4 +1,4 @@
-"""Imported networks (agents/imported.py): torch LSTM weights, input adapters, folding."""
+"""Imported networks (agents/controllers/imported.py): torch LSTM weights, input adapters, folding."""
 import os
 
 import jax
@@ -6,10 +6,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from agents import composition
-from agents import controller as controller_lib
-from agents import imported
-from agents import networks as networks_lib
+from agents.controllers import composition
+from agents.controllers import controller as controller_lib
+from agents.controllers import imported
+from agents.ppo import networks as networks_lib
 from agents.ppo import config as config_lib
 
 SHIPPED = os.path.join(os.path.dirname(__file__), os.pardir, "controllers", "framework_blind")

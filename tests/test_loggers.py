@@ -5,10 +5,10 @@ import os
 
 import pytest
 
-from agents import counting
-from agents import loggers
-from agents import plotting
-from agents import progress
+from agents.training import counting
+from agents.training import loggers
+from agents.training import plotting
+from agents.training import progress
 
 
 def test_csv_logger_appends_under_one_header(tmp_path):

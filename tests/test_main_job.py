@@ -6,9 +6,9 @@ import os
 import pytest
 
 import agents
-from agents import composition
+from agents.controllers import composition
 from agents import evaluate
-from agents import training
+from agents.training import trainer
 from agents.ppo import config as config_lib
 from protocols import run
 
@@ -21,7 +21,7 @@ TINY = dict(num_envs=2, rollout_length=32, sequence_length=16, num_minibatches=1
 def tiny_controller(tmp_path_factory):
   """A controller directory holding a one-iteration network, as shipped."""
   run_dir = str(tmp_path_factory.mktemp("run"))
-  training.train(functools.partial(cassie_suite.load, "blind"), "blind",
+  trainer.train(functools.partial(cassie_suite.load, "blind"), "blind",
                  config_lib.PPOConfig(**TINY), run_dir, 1, num_workers=0, eval_episodes=0,
                  show_progress=False, log=lambda _: None)
   directory = str(tmp_path_factory.mktemp("controllers") / "tiny")

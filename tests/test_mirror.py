@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import cassie_suite
-from agents import mirror as mirror_lib
+from agents.ppo import mirror as mirror_lib
 from cassie_suite.walkers import mirror
 
 

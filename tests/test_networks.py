@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from agents import networks
+from agents.ppo import networks
 from agents.ppo import config as config_lib
 
 

@@ -1,13 +1,13 @@
-"""A stage that adds observations starts as its source (agents/new_inputs.py)."""
+"""A stage that adds observations starts as its source (agents/controllers/new_inputs.py)."""
 
 import jax
 import numpy as np
 import pytest
 
-from agents import checkpoint
-from agents import new_inputs
-from agents import normalization
-from agents import training
+from agents.controllers import checkpoint
+from agents.controllers import new_inputs
+from agents.ppo import normalization
+from agents.training import trainer
 from agents.ppo import agent as agent_lib
 from agents.ppo import config as config_lib
 
@@ -78,7 +78,7 @@ def test_a_widened_agent_acts_and_values_as_its_source_whatever_the_new_inputs(t
       'observation_size': 4, 'action_size': 2,
       'observation_layout': [list(x) for x in SOURCE]})
   widened, _ = _agent(7, seed=2)
-  record = training.warm_start(widened.learner, path, 7, 2, layout=TARGET)
+  record = trainer.warm_start(widened.learner, path, 7, 2, layout=TARGET)
   assert record['added_inputs'] == ['velocity'] and record['optimizer'] == 'carried'
 
   old = np.random.RandomState(3).normal(size=(6, 3, 4)).astype(np.float32)
@@ -103,4 +103,4 @@ def test_a_different_size_without_layouts_is_refused(tmp_path):
   checkpoint.save(path, source.learner.save(), {'observation_size': 4, 'action_size': 2})
   widened, _ = _agent(7, seed=2)
   with pytest.raises(checkpoint.CheckpointError, match='observation size 4'):
-    training.warm_start(widened.learner, path, 7, 2, layout=TARGET)
+    trainer.warm_start(widened.learner, path, 7, 2, layout=TARGET)

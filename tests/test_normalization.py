@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from agents import normalization
+from agents.ppo import normalization
 
 
 def test_merged_batches_equal_statistics_of_everything():

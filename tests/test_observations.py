@@ -6,8 +6,8 @@ from dm_env import specs
 import numpy as np
 import pytest
 
-from agents import mirror
-from agents import observations
+from agents.ppo import mirror
+from agents.controllers import observations
 import toy_envs
 
 

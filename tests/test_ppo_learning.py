@@ -87,7 +87,7 @@ def test_critic_warmup_leaves_the_actor_and_its_adam_state_untouched():
 def test_value_scale_multiplies_the_critics_head():
   import jax  # pylint: disable=import-outside-toplevel
   import jax.numpy as jnp  # pylint: disable=import-outside-toplevel
-  from agents import networks  # pylint: disable=import-outside-toplevel
+  from agents.ppo import networks  # pylint: disable=import-outside-toplevel
   plain = networks.make_networks(3, 2, toy_envs.tiny_config())
   scaled = networks.make_networks(3, 2, toy_envs.tiny_config(value_scale=20.0))
   params = plain.init(jax.random.PRNGKey(0))['critic']

@@ -7,8 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from agents import networks as networks_lib
-from agents import normalization
+from agents.ppo import networks as networks_lib
+from agents.ppo import normalization
 from agents.ppo import config as config_lib
 from agents.ppo import learning
 from agents.ppo import losses

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import agents
-from agents import checkpoint
-from agents import loggers
-from agents import rollout_workers
-from agents import training
+from agents.controllers import checkpoint
+from agents.training import loggers
+from agents.training import rollout_workers
+from agents.training import trainer
 from agents.ppo import config as config_lib
 
 from rollout_helpers import (QUIET, SHORT, TINY, assert_first_batch_matches,  # pylint: disable=unused-import
@@ -25,11 +25,11 @@ def test_the_first_batch_on_ray_is_the_in_process_one(blind_path, ray_instance):
 
 
 def _train(workdir, samples, blind, executor, resume=False, num_workers=2):
-  training.train(SHORT, 'visual_standard', config_lib.PPOConfig(**TINY), str(workdir), samples,
+  trainer.train(SHORT, 'visual_standard', config_lib.PPOConfig(**TINY), str(workdir), samples,
                  num_workers=num_workers, blind=blind, resume=resume, executor=executor,
                  **QUIET)
   state, _ = checkpoint.load(os.path.join(workdir, agents.CHECKPOINT_NAME))
-  return state, loggers.read_csv(os.path.join(workdir, training.METRICS_NAME))
+  return state, loggers.read_csv(os.path.join(workdir, trainer.METRICS_NAME))
 
 
 def test_two_iterations_agree_and_a_run_resumes_across_executors(tmp_path, blind_path,
@@ -58,9 +58,9 @@ def test_two_iterations_agree_and_a_run_resumes_across_executors(tmp_path, blind
 
 def test_executor_arguments_are_checked(tmp_path):
   with pytest.raises(ValueError, match='executor must be'):
-    training.train(SHORT, 'visual_standard', config_lib.PPOConfig(**TINY), str(tmp_path), 1,
+    trainer.train(SHORT, 'visual_standard', config_lib.PPOConfig(**TINY), str(tmp_path), 1,
                    executor='slurm', **QUIET)
   with pytest.raises(ValueError, match='goes with executor'):
-    training.train(SHORT, 'visual_standard', config_lib.PPOConfig(**TINY), str(tmp_path), 1,
+    trainer.train(SHORT, 'visual_standard', config_lib.PPOConfig(**TINY), str(tmp_path), 1,
                    address='auto', **QUIET)
   assert not os.listdir(tmp_path)

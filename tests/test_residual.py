@@ -12,17 +12,17 @@ import numpy as np
 import pytest
 
 import agents
-from agents import checkpoint
-from agents import environment_loop
-from agents import mirror as mirror_lib
-from agents import networks as networks_lib
-from agents import normalization
-from agents import observations
-from agents import composition
-from agents import residual
+from agents.controllers import checkpoint
+from agents.training import environment_loop
+from agents.ppo import mirror as mirror_lib
+from agents.ppo import networks as networks_lib
+from agents.ppo import normalization
+from agents.controllers import observations
+from agents.controllers import composition
+from agents.controllers import residual
 from agents import train
-from agents import training
-from agents import vector_env
+from agents.training import trainer
+from agents.training import vector_env
 from agents.ppo import acting
 from agents.ppo import agent as agent_lib
 from agents.ppo import config as config_lib
@@ -51,7 +51,7 @@ def visual_layout():
 def blind_path(tmp_path_factory):
   """A tiny blind controller: one iteration of training on `blind`."""
   workdir = str(tmp_path_factory.mktemp('blind'))
-  training.train(functools.partial(cassie_suite.load, 'blind'), 'blind',
+  trainer.train(functools.partial(cassie_suite.load, 'blind'), 'blind',
                  config_lib.PPOConfig(**TINY), workdir, 1, num_workers=0,
                  eval_episodes=0, show_progress=False, log=lambda _: None)
   return os.path.join(workdir, agents.CHECKPOINT_NAME)
@@ -242,7 +242,7 @@ def test_a_residual_trains_on_the_task_its_blind_controller_was_trained_on(tmp_p
   # A blind controller that sees the pelvis velocity: the visual task must
   # show it that too, whether or not --env says so; contradicting it fails.
   blind_dir = str(tmp_path / 'blind')
-  training.train(functools.partial(cassie_suite.load, 'blind', observe_velocity=True), 'blind',
+  trainer.train(functools.partial(cassie_suite.load, 'blind', observe_velocity=True), 'blind',
                  config_lib.PPOConfig(**TINY), blind_dir, 1, num_workers=0,
                  eval_episodes=0, show_progress=False, log=lambda _: None,
                  task_overrides={'observe_velocity': True})
@@ -343,7 +343,7 @@ def test_the_acting_step_offsets_the_blind_controllers_command(blind_path):
 def offset_run(blind_path, tmp_path_factory):
   """One iteration of a residual with a command offset (mirror loss on)."""
   workdir = str(tmp_path_factory.mktemp('offset'))
-  training.train(SHORT_VISUAL, 'visual_standard', config_lib.PPOConfig(**TINY), workdir, 1,
+  trainer.train(SHORT_VISUAL, 'visual_standard', config_lib.PPOConfig(**TINY), workdir, 1,
                  num_workers=0, eval_episodes=0, show_progress=False, log=lambda _: None,
                  blind=blind_path, command_offset=residual.CommandOffset(limit=0.4))
   return workdir
@@ -373,11 +373,11 @@ def test_a_controller_with_a_command_offset_acts_as_it_was_trained(blind_path, o
 
 def test_a_command_offset_is_kept_on_resume_and_needs_a_base(blind_path, offset_run, capsys):
   with pytest.raises(checkpoint.CheckpointError, match='trained with command offset'):
-    training.train(SHORT_VISUAL, 'visual_standard', config_lib.PPOConfig(**TINY), offset_run,
+    trainer.train(SHORT_VISUAL, 'visual_standard', config_lib.PPOConfig(**TINY), offset_run,
                    200, resume=True, num_workers=0, eval_episodes=0, show_progress=False,
                    log=lambda _: None, blind=blind_path)
   with pytest.raises(ValueError, match='needs a blind controller'):
-    training.train(SHORT_VISUAL, 'visual_standard', config_lib.PPOConfig(**TINY), offset_run,
+    trainer.train(SHORT_VISUAL, 'visual_standard', config_lib.PPOConfig(**TINY), offset_run,
                    200, command_offset=residual.CommandOffset())
   with pytest.raises(SystemExit):
     train.main(['--task', 'visual_standard', '--samples', '10', '--workdir', offset_run + '_x',

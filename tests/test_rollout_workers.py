@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 import agents
-from agents import checkpoint
-from agents import residual
-from agents import rollout_workers
-from agents import training
+from agents.controllers import checkpoint
+from agents.controllers import residual
+from agents.training import rollout_workers
+from agents.training import trainer
 
 from rollout_helpers import assert_first_batch_matches, blind_path, in_process_batch  # pylint: disable=unused-import
 
@@ -39,7 +39,7 @@ def test_a_worker_that_cannot_start_says_why(blind_path):
 def _train_point_mass(workdir, num_workers):
   import toy_envs  # pylint: disable=import-outside-toplevel
   config = toy_envs.tiny_config(num_envs=4, rollout_length=32, sequence_length=16)
-  training.train(toy_envs.PointMass, 'point_mass', config, str(workdir), 2 * 4 * 32, seed=1,
+  trainer.train(toy_envs.PointMass, 'point_mass', config, str(workdir), 2 * 4 * 32, seed=1,
                  num_workers=num_workers, eval_episodes=0, show_progress=False,
                  log=lambda _: None)
   state, _ = checkpoint.load(str(workdir / agents.CHECKPOINT_NAME))

@@ -229,7 +229,7 @@ def test_empty_controllers_are_an_error_not_every_controller(tmp_path, capsys, m
 
 def _outside_controller(directory, action_size):
   """A controller directory whose build fails while action_size is negative."""
-  from agents import composition  # pylint: disable=import-outside-toplevel
+  from agents.controllers import composition  # pylint: disable=import-outside-toplevel
   os.makedirs(directory, exist_ok=True)
   composition.write_spec(directory, {"root": {
       "kind": "python", "entry": "protocols.trials.controllers:ZeroController",
@@ -311,7 +311,7 @@ def test_a_replication_seed_gives_fresh_trials_recorded_and_never_mixed(tmp_path
 # --- The main job's controllers. --------------------------------------------------------
 
 def test_the_main_job_tests_the_studys_comparison_for_its_obstacle(tmp_path, monkeypatch):
-  from agents import composition  # pylint: disable=import-outside-toplevel
+  from agents.controllers import composition  # pylint: disable=import-outside-toplevel
   names = ["blind", "framework_blind", "visual_multi", "visual_single_gaps",
            "visual_single_slopes", "visual_standard"]
   for name in names:

@@ -7,12 +7,12 @@ import pathlib
 import pytest
 
 import agents
-from agents import checkpoint
-from agents import composition
-from agents import heading_hold
-from agents import loggers
-from agents import standing
-from agents import turning
+from agents.controllers import checkpoint
+from agents.controllers import composition
+from agents.controllers import heading_hold
+from agents.training import loggers
+from agents.controllers import standing
+from agents.controllers import turning
 from agents import train
 
 cassie_suite = pytest.importorskip('cassie_suite')

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import agents
-from agents import composition
+from agents.controllers import composition
 
 cassie_suite = pytest.importorskip("cassie_suite")
 ROOT = os.path.join(os.path.dirname(__file__), os.pardir)

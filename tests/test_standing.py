@@ -1,4 +1,4 @@
-"""The standing skill beside the walking policy (agents/standing.py)."""
+"""The standing skill beside the walking policy (agents/controllers/standing.py)."""
 import collections
 import os
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import agents
-from agents import standing
+from agents.controllers import standing
 
 LAYOUT = [["walker/robot_state", 35], ["command", 3], ["gait", 4], ["clock", 4]]
 SHIPPED = os.path.join(os.path.dirname(__file__), os.pardir, "controllers", "blind")

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import agents
-from agents import checkpoint
-from agents import composition
-from agents import loggers
+from agents.controllers import checkpoint
+from agents.controllers import composition
+from agents.training import loggers
 from agents import train
-from agents import training
+from agents.training import trainer
 
 cassie_suite = pytest.importorskip('cassie_suite')
 
@@ -257,7 +257,7 @@ def test_a_visual_task_trains_a_residual_on_the_studys_base_by_default(
 
   # What the command line hands training, without training.
   runs = []
-  monkeypatch.setattr(training, 'train', lambda *args, **kwargs: runs.append(kwargs))
+  monkeypatch.setattr(trainer, 'train', lambda *args, **kwargs: runs.append(kwargs))
   def base_of(argv):
     assert train.main(['--task', 'visual_combined', '--workdir', str(tmp_path / 'y')]
                       + argv + SHORT_VISUAL) == 0

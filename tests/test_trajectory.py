@@ -6,7 +6,7 @@ import shutil
 
 import pytest
 
-from agents import composition
+from agents.controllers import composition
 from protocols.trials import controllers
 from protocols.analysis import trajectory
 from test_composition import toy_network

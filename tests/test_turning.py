@@ -1,4 +1,4 @@
-"""The turning skill beside the straight walker (agents/turning.py)."""
+"""The turning skill beside the straight walker (agents/controllers/turning.py)."""
 import collections
 import os
 
@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import agents
-from agents import heading_hold
-from agents import standing
-from agents import turning
+from agents.controllers import heading_hold
+from agents.controllers import standing
+from agents.controllers import turning
 
 SHIPPED = os.path.join(os.path.dirname(__file__), os.pardir, "controllers", "blind")
 

@@ -5,7 +5,7 @@ import functools
 import numpy as np
 import pytest
 
-from agents import vector_env
+from agents.training import vector_env
 import toy_envs
 
 

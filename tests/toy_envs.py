@@ -172,9 +172,9 @@ def tiny_config(**overrides):
 
 def train_iterations(factory, config, iterations, seed=0):
   """Trains in-process for some iterations; returns (agent, loop results)."""
-  from agents import environment_loop  # pylint: disable=g-import-not-at-top
-  from agents import mirror
-  from agents import vector_env
+  from agents.training import environment_loop  # pylint: disable=g-import-not-at-top
+  from agents.ppo import mirror
+  from agents.training import vector_env
   from agents.ppo import agent as agent_lib
   envs = vector_env.InProcessEnvironments(
       factory, vector_env.environment_seeds(seed, 0, config.num_envs))

@@ -137,7 +137,7 @@ def main(argv=None):
   args = parser.parse_args(argv)
 
   # pylint: disable=import-outside-toplevel
-  from agents import checkpoint, composition, imported
+  from agents.controllers import checkpoint, composition, imported
   from agents.ppo import config as config_lib
 
   data, actor_state, info = _read_torch(args.actor)
@@ -158,7 +158,7 @@ def main(argv=None):
                          'sha256': sha256_of(args.critic)}
   else:
     # Our checkpoints hold a critic; a zero one stands in (value 0).
-    from agents import networks as networks_lib
+    from agents.ppo import networks as networks_lib
     import jax
     template = networks_lib.make_networks(obs_dim, action_dim, config_lib.PPOConfig(
         hidden_sizes=layers, critic_hidden_sizes=layers)).init(jax.random.PRNGKey(0))

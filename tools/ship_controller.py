@@ -10,7 +10,7 @@ Writes checkpoint.npz (the run's latest), metrics.csv (the run's own rows up
 to that checkpoint), metadata.json (task, task overrides, config, seed,
 samples, iterations, wall time, code version and date, read from the
 checkpoint itself, which is verified on the way) and controller.json
-(`agents.composition`): a new controller is one network, or a residual on
+(`agents.controllers.composition`): a new controller is one network, or a residual on
 the base its run recorded (named by its path relative to DIR); a controller
 shipped before keeps its composition with the new network in its place.
 
@@ -23,12 +23,12 @@ boundaries. An evaluation.json of the checkpoint replaced is removed: run
 `python -m agents.evaluate controllers/NAME` for the new one.
 
 `--standing RUN DIR` instead puts RUN's checkpoint beside DIR's walker as
-its standing skill (a stand_walk part, `agents/standing.py`); a walking
+its standing skill (a stand_walk part, `agents/controllers/standing.py`); a walking
 network shipped later keeps it (widened to the walker's observation if that
-has more inputs: `agents.new_inputs`). `--turning RUN DIR` puts RUN's
+has more inputs: `agents.controllers.new_inputs`). `--turning RUN DIR` puts RUN's
 checkpoint beside the straight walker as the turning skill (a turn_walk
-part, `agents/turning.py`). `--heading-hold DIR` wraps DIR's controller in
-the heading hold with the default gains (`agents/heading_hold.py`);
+part, `agents/controllers/turning.py`). `--heading-hold DIR` wraps DIR's controller in
+the heading hold with the default gains (`agents/controllers/heading_hold.py`);
 shipments keep it. Each way, evaluate again.
 """
 import dataclasses
@@ -39,14 +39,14 @@ import sys
 
 import numpy as np
 
-from agents import checkpoint
-from agents import composition
-from agents import controller as controller_lib
-from agents import heading_hold
-from agents import loggers
-from agents import new_inputs
-from agents import plotting
-from agents import training
+from agents.controllers import checkpoint
+from agents.controllers import composition
+from agents.controllers import controller as controller_lib
+from agents.controllers import heading_hold
+from agents.training import loggers
+from agents.controllers import new_inputs
+from agents.training import plotting
+from agents.training import trainer
 
 WALKER_FILE = "checkpoint.npz"
 # Snapshots copied beside a shipped controller (for developmental
@@ -143,7 +143,7 @@ def ship(run_dir, out_dir):
   rows = _rows_up_to(os.path.join(run_dir, "metrics.csv"), metadata["samples"])
   if os.path.exists(metrics):
     os.remove(metrics)
-  writer = loggers.CSVLogger(metrics, training.METRIC_FIELDS)
+  writer = loggers.CSVLogger(metrics, trainer.METRIC_FIELDS)
   for row in rows:
     writer.write(row)
   writer.close()
@@ -164,7 +164,7 @@ def ship(run_dir, out_dir):
     offset += stage["samples"]
   if os.path.exists(lineage_csv):
     os.remove(lineage_csv)
-  writer = loggers.CSVLogger(lineage_csv, STAGE_FIELDS + training.METRIC_FIELDS)
+  writer = loggers.CSVLogger(lineage_csv, STAGE_FIELDS + trainer.METRIC_FIELDS)
   for row in combined:
     writer.write(row)
   writer.close()
@@ -185,13 +185,13 @@ def ship(run_dir, out_dir):
   if budget:
     info["study_samples"] = budget
     info["fraction_of_study"] = offset / budget
-  episodes = os.path.join(run_dir, training.EPISODES_NAME)
+  episodes = os.path.join(run_dir, trainer.EPISODES_NAME)
   if os.path.exists(episodes):
-    kept = os.path.join(out_dir, training.EPISODES_NAME)
+    kept = os.path.join(out_dir, trainer.EPISODES_NAME)
     with open(episodes) as f, open(kept + ".tmp", "w") as g:
       g.writelines(line for line in f if _iteration_of(line) <= metadata["iterations"])
     os.replace(kept + ".tmp", kept)
-    plotting.plot_success_curve(kept, os.path.join(out_dir, training.SUCCESS_CURVE_NAME),
+    plotting.plot_success_curve(kept, os.path.join(out_dir, trainer.SUCCESS_CURVE_NAME),
                                 title=f"{metadata['task']}: training episodes crossed")
   info["snapshots"] = _ship_snapshots(run_dir, out_dir, metadata["samples"])
   info["sha256"] = checkpoint.file_sha256(target)
@@ -219,7 +219,7 @@ def _ship_snapshots(run_dir, out_dir, samples, keep=SNAPSHOTS_KEPT):
   """Copies up to `keep` of the run's snapshots (evenly spread, the last
   included), actor and normaliser only, into DIR/snapshots/; their sample
   counts."""
-  source = os.path.join(run_dir, training.SNAPSHOT_DIR)
+  source = os.path.join(run_dir, trainer.SNAPSHOT_DIR)
   if not os.path.isdir(source):
     return []
   counts = sorted(int(name[:-4]) for name in os.listdir(source)
@@ -227,7 +227,7 @@ def _ship_snapshots(run_dir, out_dir, samples, keep=SNAPSHOTS_KEPT):
   if len(counts) > keep:
     step = (len(counts) - 1) / (keep - 1)
     counts = sorted({counts[round(i * step)] for i in range(keep)})
-  target = os.path.join(out_dir, training.SNAPSHOT_DIR)
+  target = os.path.join(out_dir, trainer.SNAPSHOT_DIR)
   os.makedirs(target, exist_ok=True)
   for count in counts:
     flat, metadata = checkpoint.load(os.path.join(source, f"{count}.npz"))

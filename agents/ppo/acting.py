@@ -3,7 +3,7 @@
 It acts in N environments at once, carries the actor's and critic's LSTM
 states (and, for the mirror loss, the actor's state on the mirrored
 observation stream), and records a rollout of fixed length for the learner.
-On a frozen blind controller (`agents.residual`) the same call also runs the
+On a frozen blind controller (`agents.controllers.residual`) the same call also runs the
 blind controller, carries its LSTM state, and sends blind + residual to the
 environments while the rollout records the residual alone.
 """
@@ -16,9 +16,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from agents import core
-from agents import mirror as mirror_lib
-from agents import networks as networks_lib
-from agents import normalization
+from agents.ppo import mirror as mirror_lib
+from agents.ppo import networks as networks_lib
+from agents.ppo import normalization
 from agents.ppo import config as config_lib
 from agents.ppo import losses
 from agents.ppo import rollout as rollout_lib
@@ -60,11 +60,11 @@ def make_policy_step(networks: networks_lib.PPONetworks,
   """Returns the jitted step(params, normalizer, obs [N,D], first [N], state,
   key, t, deterministic) -> (PolicyOutput, state).
 
-  With a `blind` controller (`agents.residual.FrozenBlind`), `params` and
+  With a `blind` controller (`agents.controllers.residual.FrozenBlind`), `params` and
   `state` also hold its entry 'blind' (its variables and LSTM state). With
   `env_rows`, the N environments are rows start:stop of a batch of `total`
   and draw that batch's exploration noise for those rows, so that a batch
-  collected in blocks (`agents.rollout_workers`) samples what one actor
+  collected in blocks (`agents.training.rollout_workers`) samples what one actor
   acting on the whole batch would.
   """
 

@@ -6,8 +6,8 @@ from typing import Any, Optional
 import dm_env
 
 from agents import core
-from agents import mirror as mirror_lib
-from agents import networks as networks_lib
+from agents.ppo import mirror as mirror_lib
+from agents.ppo import networks as networks_lib
 from agents.ppo import acting
 from agents.ppo import config as config_lib
 from agents.ppo import learning
@@ -42,7 +42,7 @@ def make_agent(config: config_lib.PPOConfig, observation_size: int,
                blind: Optional[Any] = None) -> PPOAgent:
   """Builds networks, learner and actor for a batch of `config.num_envs`.
 
-  With a frozen `blind` controller (`agents.residual.FrozenBlind`) the
+  With a frozen `blind` controller (`agents.controllers.residual.FrozenBlind`) the
   networks learn a residual on it: the actor's output layer starts at zero
   and the actor adds the blind controller's action to it.
   """

@@ -22,9 +22,9 @@ import numpy as np
 import optax
 
 from agents import core
-from agents import mirror as mirror_lib
-from agents import networks as networks_lib
-from agents import normalization
+from agents.ppo import mirror as mirror_lib
+from agents.ppo import networks as networks_lib
+from agents.ppo import normalization
 from agents.ppo import config as config_lib
 from agents.ppo import losses
 from agents.ppo import rollout as rollout_lib

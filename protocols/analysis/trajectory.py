@@ -107,7 +107,7 @@ def _read_json(path):
 
 def _residual_base_dir(directory):
   """The base directory a shipped residual's controller.json names, or None."""
-  from agents import composition  # pylint: disable=import-outside-toplevel
+  from agents.controllers import composition  # pylint: disable=import-outside-toplevel
   spec = composition.read_spec(directory)
   for node in composition.iter_nodes(spec["root"]):
     if node["kind"] == "residual" and "controller" in node["base"]:
@@ -120,7 +120,7 @@ def _same_network(snapshot, directory):
   its root is that one network (on its base, for a residual) and every
   array of the snapshot is in the controller's checkpoint, equal."""
   import numpy as np  # pylint: disable=import-outside-toplevel
-  from agents import checkpoint, composition  # pylint: disable=import-outside-toplevel
+  from agents.controllers import checkpoint, composition  # pylint: disable=import-outside-toplevel
   root = composition.read_spec(directory)["root"]
   if root["kind"] not in ("network", "residual"):
     return False  # a composition acts otherwise than its walker alone
@@ -149,7 +149,7 @@ def _shipped_members(directory):
 
 
 def _run_members(directory):
-  from agents import checkpoint, composition  # pylint: disable=import-outside-toplevel
+  from agents.controllers import checkpoint, composition  # pylint: disable=import-outside-toplevel
   files = snapshot_files(directory)
   latest = checkpoint.read_metadata(files[max(files)])
   members = [Member(_ref(path), count, "snapshot") for count, path in files.items()]

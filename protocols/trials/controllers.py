@@ -29,7 +29,7 @@ import protocols
 SCRIPTED_PREFIX = "scripted:"
 PYTHON_PREFIX = "python:"
 CHECKPOINT_SUFFIX = ".npz"
-# agents.training.SNAPSHOT_DIR, not imported: naming must not pull in JAX.
+# agents.training.trainer.SNAPSHOT_DIR, not imported: naming must not pull in JAX.
 SNAPSHOT_DIR = "snapshots"
 CONTROLLERS_VARIABLE = "CASSIE_SUITE_CONTROLLERS"
 _CHECKOUT_DIR = os.path.join(protocols.CHECKOUT_DIR, "controllers")
@@ -58,7 +58,7 @@ class ZeroController:
 
 class StandStill:
   """Stands where it starts, whatever the command: the shipped blind
-  controller's standing skill (agents.standing), shown a zero command.
+  controller's standing skill (agents.controllers.standing), shown a zero command.
 
   A refusal's fixture (outcomes.py). Holding the standing PD targets
   (ZeroController) does not stand: the robot sags and tips forward within
@@ -73,7 +73,7 @@ class StandStill:
     """network: the controller shown the zero command (default: the
     shipped standing network, `standing_network`)."""
     if network is None:
-      from agents import composition  # pylint: disable=import-outside-toplevel
+      from agents.controllers import composition  # pylint: disable=import-outside-toplevel
       network = composition.build(standing_network())
     self._stand = network
     self.task_options = dict(network.task_options)
@@ -107,7 +107,7 @@ class ControllerRef:
 
 def checksum(source):
   """What a controller is, as a SHA-256: of a controller directory, the files
-  its controller.json composes (agents.composition.checksum: an evaluation
+  its controller.json composes (agents.controllers.composition.checksum: an evaluation
   report rewritten beside them changes nothing); of any other directory, all
   its files (relative paths and contents, sorted); of a checkpoint file, its
   bytes; of a scripted or outside controller, its name (and the bytes of
@@ -126,7 +126,7 @@ def checksum(source):
         digest.update(block)
     return digest.hexdigest()
   if os.path.isfile(os.path.join(source, "controller.json")):
-    from agents import composition  # pylint: disable=import-outside-toplevel
+    from agents.controllers import composition  # pylint: disable=import-outside-toplevel
     return composition.checksum(source)
   for root, dirs, files in os.walk(source):
     dirs.sort()

@@ -12,7 +12,7 @@ So a controller directory can carry the turning network as a skill:
   +-0.3 rad/s, 5 s straight).
 
 In a controller.json: {"kind": "turn_walk", "straight": ..., "turning": ...}
-(`agents.composition`).
+(`agents.controllers.composition`).
 """
 
 import collections.abc

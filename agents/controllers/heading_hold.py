@@ -23,7 +23,7 @@ command the wrapped controller sees its observation unchanged.
 
 In a controller.json: {"kind": "heading_hold", "inner": ..., "gains":
 {"velocity_gain": ..., "offset_gain": ..., "window_steps": ..., "max_trim": ...}}
-(`agents.composition`).
+(`agents.controllers.composition`).
 """
 
 import collections

@@ -26,9 +26,9 @@ from typing import Any, Callable, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from agents import environment_loop
+from agents.training import environment_loop
 from agents import ray_runtime
-from agents import vector_env
+from agents.training import vector_env
 
 
 class WorkerSpec(NamedTuple):
@@ -74,9 +74,9 @@ class RolloutWorker:
     ray_runtime.single_thread_environment()
     ray_runtime.enter_driver_directory(directory)
     # pylint: disable=import-outside-toplevel
-    from agents import composition
-    from agents import networks as networks_lib
-    from agents import residual
+    from agents.controllers import composition
+    from agents.ppo import networks as networks_lib
+    from agents.controllers import residual
     from agents.ppo import acting
     config = spec.config
     frozen = None
@@ -220,7 +220,7 @@ class WorkerLoop:
   """
 
   def __init__(self, agent, pool, rollout_length: int):
-    from agents import counting  # pylint: disable=import-outside-toplevel
+    from agents.training import counting  # pylint: disable=import-outside-toplevel
     self._agent, self._pool, self._length = agent, pool, rollout_length
     self._counter = counting.Counter()
 

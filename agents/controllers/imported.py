@@ -41,7 +41,7 @@ def torch_lstm_to_haiku(state: Mapping[str, np.ndarray], head: str,
 
   Returns:
     {'lstm_0/linear': {'w', 'b'}, ..., head_name: {'w', 'b'}}, float32:
-    what `agents.networks` makes for hidden sizes of the same layers.
+    what `agents.ppo.networks` makes for hidden sizes of the same layers.
   """
   params, layer = {}, 0
   while f'{prefix}.weight_ih_l{layer}' in state:

@@ -7,7 +7,7 @@ function with T = 1, so training and acting cannot drift apart.
 
 Actor and critic are separate transforms with separate parameters (as in the
 public framework). The actor of a residual controller is an ordinary actor
-whose output is added to a frozen controller's (`agents.residual`); only its
+whose output is added to a frozen controller's (`agents.controllers.residual`); only its
 last layer starts differently, near zero (`residual_init_std`).
 """
 

@@ -12,17 +12,17 @@ which `write_spec` fills in and `build` checks):
   {"kind": "imported", "file": "network.npz", "observation_layout": [[name, size], ...],
    "adapter": {"inputs": [...]}, "action_offset": [...]}
       a network trained elsewhere, behind an input adapter from our named
-      observations (`agents.imported`), its action shifted by the offset;
+      observations (`agents.controllers.imported`), its action shifted by the offset;
   {"kind": "stand_walk", "walk": NODE, "stand": NODE}
-      a standing skill beside the walker (`agents.standing`);
+      a standing skill beside the walker (`agents.controllers.standing`);
   {"kind": "turn_walk", "straight": NODE, "turning": NODE}
-      a turning skill beside the straight walker (`agents.turning`);
+      a turning skill beside the straight walker (`agents.controllers.turning`);
   {"kind": "heading_hold", "inner": NODE, "gains": {...}}
-      the heading hold around a controller (`agents.heading_hold`);
+      the heading hold around a controller (`agents.controllers.heading_hold`);
   {"kind": "residual", "file": "checkpoint.npz", "base": {"controller": "../framework_blind"}}
       a residual network on a base, named explicitly: another controller
       directory (its checksum must be the one the residual was trained on)
-      or, in place, a NODE (`agents.residual`);
+      or, in place, a NODE (`agents.controllers.residual`);
   {"kind": "python", "entry": "package.module:factory", "args": {...}}
       an outside controller: factory(**args) returns an object with
       reset() and act(timestep).
@@ -47,15 +47,15 @@ import jax.numpy as jnp
 import numpy as np
 
 import agents
-from agents import checkpoint
-from agents import controller as controller_lib
-from agents import heading_hold
-from agents import imported
-from agents import networks as networks_lib
-from agents import normalization
-from agents import residual
-from agents import standing
-from agents import turning
+from agents.controllers import checkpoint
+from agents.controllers import controller as controller_lib
+from agents.controllers import heading_hold
+from agents.controllers import imported
+from agents.ppo import networks as networks_lib
+from agents.ppo import normalization
+from agents.controllers import residual
+from agents.controllers import standing
+from agents.controllers import turning
 
 SPEC_NAME = 'controller.json'
 PYTHON_PREFIX = 'python:'

@@ -26,12 +26,12 @@ with its own).
 
 The base is named explicitly: a checkpoint file (the bare network), or a
 controller directory whose controller.json is one network (an imported one
-included, its input adapter folded in: `agents.imported`). A stack of
+included, its input adapter folded in: `agents.controllers.imported`). A stack of
 skills or a feedback wrapper cannot be run inside the jitted acting step,
 so a directory holding one is refused rather than silently reduced to its
 first network. A residual run's checkpoints record the base in their
 metadata ('blind': the path as given, its absolute path, and its checksum);
-`agents.composition` loads the base (`load_frozen_base`), rebuilds a
+`agents.controllers.composition` loads the base (`load_frozen_base`), rebuilds a
 controller from the record and refuses a base that is missing or has
 changed (`recorded_base`).
 
@@ -52,10 +52,10 @@ import dm_env
 import jax.numpy as jnp
 import numpy as np
 
-from agents import checkpoint
-from agents import controller as controller_lib
+from agents.controllers import checkpoint
+from agents.controllers import controller as controller_lib
 from agents import core
-from agents import normalization
+from agents.ppo import normalization
 
 
 def layout_offsets(layout: Mapping[str, int]) -> dict:

@@ -24,8 +24,8 @@ from typing import Callable, Optional, Sequence
 import dm_env
 import numpy as np
 
-from agents import episode_statistics
-from agents import observations
+from agents.training import episode_statistics
+from agents.controllers import observations
 
 EnvironmentFactory = Callable[..., dm_env.Environment]
 

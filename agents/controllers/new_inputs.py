@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from agents import checkpoint
+from agents.controllers import checkpoint
 
 
 def _rows(source_layout, target_layout, source: str) -> np.ndarray:

@@ -18,7 +18,7 @@ skill, and the controller picks one per episode:
   to the walking network.
 
 In a controller.json: {"kind": "stand_walk", "walk": ..., "stand": ...}
-(`agents.composition`).
+(`agents.controllers.composition`).
 """
 
 import collections.abc

@@ -3,7 +3,7 @@ checkpoint's actor is read.
 
 This is how everything outside the learner (protocols, evaluation, demos)
 drives a policy network: no batching, no critic, one dm_env time step at a
-time. Compositions of networks are built by `agents.composition`.
+time. Compositions of networks are built by `agents.controllers.composition`.
 """
 
 import collections
@@ -16,11 +16,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import agents
-from agents import checkpoint
+from agents.controllers import checkpoint
 from agents import core
-from agents import networks as networks_lib
-from agents import normalization
-from agents import observations
+from agents.ppo import networks as networks_lib
+from agents.ppo import normalization
+from agents.controllers import observations
 from agents.ppo import config as config_lib
 
 

@@ -14,10 +14,10 @@ from typing import Callable, NamedTuple, Optional, Sequence
 import numpy as np
 
 from agents import core
-from agents import counting
-from agents import episode_statistics
-from agents import loggers as loggers_lib
-from agents import vector_env
+from agents.training import counting
+from agents.training import episode_statistics
+from agents.training import loggers as loggers_lib
+from agents.training import vector_env
 
 
 class Collection(NamedTuple):

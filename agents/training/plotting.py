@@ -7,7 +7,7 @@ import matplotlib
 matplotlib.use('Agg')  # No display on training machines.
 import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
 
-from agents import loggers
+from agents.training import loggers
 
 
 def _column(rows, name):

@@ -8,6 +8,7 @@ run would be.
 """
 
 import csv
+import dataclasses
 import glob
 import json
 import math
@@ -18,18 +19,18 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 import agents
-from agents import checkpoint
-from agents import controller as controller_lib
-from agents import environment_loop
-from agents import loggers
-from agents import mirror as mirror_lib
-from agents import new_inputs
-from agents import observations
-from agents import plotting
-from agents import progress as progress_lib
-from agents import composition
-from agents import residual
-from agents import vector_env
+from agents.controllers import checkpoint
+from agents.controllers import controller as controller_lib
+from agents.training import environment_loop
+from agents.training import loggers
+from agents.ppo import mirror as mirror_lib
+from agents.controllers import new_inputs
+from agents.controllers import observations
+from agents.training import plotting
+from agents.training import progress as progress_lib
+from agents.controllers import composition
+from agents.controllers import residual
+from agents.training import vector_env
 from agents.ppo import agent as agent_lib
 from agents.ppo import config as config_lib
 
@@ -253,40 +254,68 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
     total_samples: control steps to train for (rounded up to iterations).
     seed: the run seed; environments and all sampling derive from it.
     resume: continue from workdir/checkpoint.npz.
-    num_workers: rollout workers (`agents.rollout_workers`: each collects
-      whole rollouts of its block of the environments with its own copy of
-      the acting step; None: one per core, or with 'ray' the cluster's
-      CPUs), or 0: every environment and the actor in this process. A given
-      count gives the same result every time; different counts agree to
-      float32 rounding.
+    num_workers: rollout workers, each collecting whole rollouts of its block
+      of environments (`rollout_workers`; None: one per core, or the Ray
+      cluster's CPUs), or 0: all in this process. A count gives the same
+      result every time; counts agree to float32 rounding.
     checkpoint_interval_seconds: minimum time between checkpoints.
     eval_episodes: deterministic evaluation episodes at the end (0: none).
     show_progress: draw the progress bar on stderr.
     log: where one-line messages go.
     task_overrides: the keyword overrides `factory` passes to the task (e.g.
       {'min_reward': 0.4}), recorded in (and checked against) checkpoints.
-    blind: a blind controller's checkpoint (file or run directory): train a
-      residual controller on it, frozen (`agents.residual`). Checkpoints
-      record its path and checksum; on resume it must be the same file
-      content as recorded.
-    init_from: a checkpoint (file or run directory) whose network
-      parameters and observation statistics start this new run
-      (`warm_start`): a curriculum stage with its own task overrides and
-      config. Its record, with the samples behind it, is kept in this run's
-      checkpoints. Not with `resume`.
+    blind: a blind controller (checkpoint or run directory): train a residual
+      on it, frozen (`residual`); its path and checksum are recorded and
+      must match on resume.
+    init_from: a checkpoint (file or run directory) whose parameters and
+      observation statistics start this new run (`warm_start`), recorded
+      with the samples behind it. Not with `resume`.
     fresh_optimizer: with `init_from`, start Adam afresh instead of
       carrying the source's moment estimates over.
     snapshot_samples: keep a checkpoint in workdir/snapshots/SAMPLES.npz
       at the first iteration past each multiple of this many samples.
-    executor: 'local' (the workers are processes here) or 'ray' (Ray
-      actors). Checkpoints depend on neither: a run resumes on either.
-    address: with 'ray', a running cluster ('auto' or HOST:PORT); None
-      starts a local Ray sized to `num_workers`.
-    command_offset: with `blind`, the residual has one more output, which
-      offsets one of the blind controller's command inputs
-      (`agents.residual.CommandOffset`; not the study's action space).
-      Recorded in checkpoints; on resume it must be the recorded one.
+    executor: 'local' (processes here) or 'ray' (Ray actors); a run resumes
+      on either. address: with 'ray', a cluster ('auto' or HOST:PORT), or
+      None for a local Ray sized to `num_workers`.
+    command_offset: with `blind`, one more residual output offsetting a
+      command input of the base (`residual.CommandOffset`; not the study's
+      action space), recorded; on resume it must be the recorded one.
   """
+  _check_request(executor, address, blind, command_offset, resume, init_from)
+  config.validate()
+  paths = _RunPaths.of(workdir, resume)
+  run = _set_up(factory, task, config, paths, seed, dict(task_overrides or {}), blind,
+                command_offset, log)
+  if init_from is not None:
+    run.stage = warm_start(run.agent.learner, init_from, run.observation_size, run.action_size,
+                           run.frozen.sha256 if run.frozen else None,
+                           keep_optimizer=not fresh_optimizer, layout=list(run.layout.items()))
+    log(f'started from {run.stage["path"]} ({run.stage["total_samples"]} samples behind it)')
+  if resume:
+    _resume(run, log)
+  else:
+    # No checkpoint (checked above): any rows here are a crashed run's.
+    _start_clean(workdir, paths.metrics, paths.episodes)
+  run.agent.actor.update()
+  _train_iterations(run, factory, total_samples, num_workers, executor, address, show_progress,
+                    checkpoint_interval_seconds, snapshot_samples, log)
+  summary = {'task': task, 'seed': seed, 'iterations': run.agent.learner.iteration,
+             'samples': run.samples}
+  if eval_episodes > 0:
+    summary['evaluation'] = evaluate(agents.load_controller(paths.checkpoint), factory,
+                                     eval_episodes, seed=10_000 + seed)
+    with open(os.path.join(workdir, EVAL_NAME), 'w') as f:
+      json.dump(summary, f, indent=2)
+    log(f'deterministic evaluation ({eval_episodes} episodes): return '
+        f'{summary["evaluation"]["episode_return"]:.3f}, length '
+        f'{summary["evaluation"]["episode_length"]:.1f}')
+  return summary
+
+
+# --- The run's steps, in the order train() takes them. ------------------------------
+
+def _check_request(executor, address, blind, command_offset, resume, init_from):
+  """Refuses a contradictory request before anything is read or written."""
   if executor not in ('local', 'ray'):
     raise ValueError(f"executor must be 'local' or 'ray', got {executor!r}")
   if address is not None and executor != 'ray':
@@ -296,23 +325,71 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
     ray_runtime.import_ray()  # a clear error before anything is written
   if command_offset is not None and blind is None:
     raise ValueError('a command offset is a residual\'s output: it needs a blind controller')
-  task_overrides = dict(task_overrides or {})
-  config.validate()
-  os.makedirs(workdir, exist_ok=True)
-  checkpoint_path = os.path.join(workdir, agents.CHECKPOINT_NAME)
-  metrics_path = os.path.join(workdir, METRICS_NAME)
-  episodes_path = os.path.join(workdir, EPISODES_NAME)
-  if os.path.exists(checkpoint_path) and not resume:
-    raise FileExistsError(
-        f'{checkpoint_path} exists: pass --resume to continue that run, or '
-        'choose another --workdir')
-  if resume and not os.path.exists(checkpoint_path):
-    raise FileNotFoundError(f'--resume: no checkpoint at {checkpoint_path}')
+  if init_from is not None and resume:
+    raise ValueError('init_from starts a new run; a resumed run already has '
+                     'its parameters')
 
+
+@dataclasses.dataclass(frozen=True)
+class _RunPaths:
+  """Where a run keeps its files."""
+  workdir: str
+  checkpoint: str
+  metrics: str
+  episodes: str
+
+  @classmethod
+  def of(cls, workdir, resume):
+    """The run's paths in `workdir` (made if need be); a checkpoint there
+    only with `resume`, and `resume` only with a checkpoint."""
+    os.makedirs(workdir, exist_ok=True)
+    paths = cls(workdir, os.path.join(workdir, agents.CHECKPOINT_NAME),
+                os.path.join(workdir, METRICS_NAME), os.path.join(workdir, EPISODES_NAME))
+    if os.path.exists(paths.checkpoint) and not resume:
+      raise FileExistsError(
+          f'{paths.checkpoint} exists: pass --resume to continue that run, or '
+          'choose another --workdir')
+    if resume and not os.path.exists(paths.checkpoint):
+      raise FileNotFoundError(f'--resume: no checkpoint at {paths.checkpoint}')
+    return paths
+
+
+@dataclasses.dataclass
+class _Run:
+  """One training run once set up: what it trains, on what, and where."""
+  task: str
+  config: config_lib.PPOConfig
+  paths: _RunPaths
+  seed: int
+  task_overrides: dict
+  layout: dict
+  env_action_size: int
+  action_size: int  # the networks' (and checkpoints'): a residual's outputs
+  mirror_maps: object
+  frozen: object  # residual.FrozenBlind or None
+  offset_record: Optional[dict]
+  agent: object
+  stage: Optional[dict] = None  # the warm start's record
+  elapsed_before: float = 0.0
+  started: float = dataclasses.field(default_factory=time.perf_counter)
+
+  @property
+  def observation_size(self):
+    return sum(self.layout.values())
+
+  @property
+  def samples(self):
+    return self.agent.learner.iteration * self.config.samples_per_iteration
+
+  def elapsed(self):
+    return self.elapsed_before + time.perf_counter() - self.started
+
+
+def _set_up(factory, task, config, paths, seed, task_overrides, blind, command_offset, log):
+  """Probes the task's spaces and builds the agent (on the frozen base, if any)."""
   probe = factory(seed=seed)
   layout = observations.observation_layout(probe.observation_spec())
-  observation_size = sum(layout.values())
-  action_size = int(np.prod(probe.action_spec().shape))
+  env_action_size = int(np.prod(probe.action_spec().shape))
   mirror_maps = mirror_lib.mirror_maps_of(probe)
   episode_steps = getattr(getattr(probe, 'task', None), 'time_limit_steps', None)
   if episode_steps is not None and config.rollout_length < episode_steps:
@@ -324,162 +401,168 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
   close = getattr(probe, 'close', None)
   if callable(close):
     close()
-
-  frozen = (composition.load_frozen_base(blind, layout, action_size, command_offset)
+  frozen = (composition.load_frozen_base(blind, layout, env_action_size, command_offset)
             if blind is not None else None)
   if command_offset is not None:
     mirror_maps = residual.mirror_with_offset(mirror_maps, command_offset, layout)
-  env_action_size = action_size
-  # The networks' (and checkpoints') action size: the residual's outputs.
-  action_size = frozen.residual_action_size if frozen else action_size
-  agent = agent_lib.make_agent(config, observation_size, action_size, seed,
-                               mirror_maps, frozen)
-  offset_record = command_offset.to_dict() if command_offset is not None else None
-  elapsed_before = 0.0
-  if init_from is not None and resume:
-    raise ValueError('init_from starts a new run; a resumed run already has '
-                     'its parameters')
-  stage = None
-  if init_from is not None:
-    stage = warm_start(agent.learner, init_from, observation_size, action_size,
-                       frozen.sha256 if frozen else None,
-                       keep_optimizer=not fresh_optimizer,
-                       layout=list(layout.items()))
-    log(f'started from {stage["path"]} ({stage["total_samples"]} samples '
-        'behind it)')
-  if resume:
-    # Before the shapes are compared: the offset is what changes them.
-    recorded_offset = checkpoint.read_metadata(checkpoint_path).get('command_offset')
-    if recorded_offset != offset_record:
-      raise checkpoint.CheckpointError(
-          f'{checkpoint_path}: trained with command offset {recorded_offset}, '
-          f'resumed with {offset_record}')
-    state, metadata = _load_for_resume(
-        checkpoint_path, agent.learner.save(), config,
-        expect={'task': task, 'seed': seed,
-                'task_overrides': json.loads(json.dumps(task_overrides)),
-                'observation_size': observation_size,
-                'action_size': action_size})
-    recorded = (metadata.get('blind') or {}).get('sha256')
-    if recorded != (frozen.sha256 if frozen else None):
-      raise checkpoint.CheckpointError(
-          f'{checkpoint_path}: trained on blind controller sha256 {recorded}, '
-          f'resumed with {frozen.path if frozen else "none"} (sha256 '
-          f'{frozen.sha256 if frozen else None})')
-    agent.learner.restore(state)
-    stage = metadata.get('init_from')
-    elapsed_before = float(metadata.get('elapsed_seconds', 0.0))
-    _remove_stale_temporaries(workdir)
-    _truncate_metrics(metrics_path, agent.learner.iteration)
-    _truncate_episodes(episodes_path, agent.learner.iteration)
-    log(f'resumed {checkpoint_path} at iteration {agent.learner.iteration}')
-  else:
-    # No checkpoint (checked above): any rows here are a crashed run's.
-    _start_clean(workdir, metrics_path, episodes_path)
-  agent.actor.update()
+  action_size = frozen.residual_action_size if frozen else env_action_size
+  agent = agent_lib.make_agent(config, sum(layout.values()), action_size, seed, mirror_maps,
+                               frozen)
+  return _Run(task=task, config=config, paths=paths, seed=seed, task_overrides=task_overrides,
+              layout=layout, env_action_size=env_action_size, action_size=action_size,
+              mirror_maps=mirror_maps, frozen=frozen,
+              offset_record=command_offset.to_dict() if command_offset is not None else None,
+              agent=agent)
 
-  per_iteration = config.samples_per_iteration
+
+def _resume(run, log):
+  """Restores the checkpoint after checking it is this run's, and cuts the
+  logs back to it."""
+  path = run.paths.checkpoint
+  # Before the shapes are compared: the offset is what changes them.
+  recorded_offset = checkpoint.read_metadata(path).get('command_offset')
+  if recorded_offset != run.offset_record:
+    raise checkpoint.CheckpointError(
+        f'{path}: trained with command offset {recorded_offset}, '
+        f'resumed with {run.offset_record}')
+  state, metadata = _load_for_resume(
+      path, run.agent.learner.save(), run.config,
+      expect={'task': run.task, 'seed': run.seed,
+              'task_overrides': json.loads(json.dumps(run.task_overrides)),
+              'observation_size': run.observation_size, 'action_size': run.action_size})
+  recorded = (metadata.get('blind') or {}).get('sha256')
+  frozen = run.frozen
+  if recorded != (frozen.sha256 if frozen else None):
+    raise checkpoint.CheckpointError(
+        f'{path}: trained on blind controller sha256 {recorded}, '
+        f'resumed with {frozen.path if frozen else "none"} (sha256 '
+        f'{frozen.sha256 if frozen else None})')
+  run.agent.learner.restore(state)
+  run.stage = metadata.get('init_from')
+  run.elapsed_before = float(metadata.get('elapsed_seconds', 0.0))
+  _remove_stale_temporaries(run.paths.workdir)
+  _truncate_metrics(run.paths.metrics, run.agent.learner.iteration)
+  _truncate_episodes(run.paths.episodes, run.agent.learner.iteration)
+  log(f'resumed {path} at iteration {run.agent.learner.iteration}')
+
+
+def _save_checkpoint(run, path=None):
+  """The learner's state and the run's record at `path` (default: the run's
+  checkpoint, which also redraws the curves)."""
+  path = path or run.paths.checkpoint
+  learner = run.agent.learner
+  checkpoint.save(path, learner.save(), {
+      'task': run.task, 'task_overrides': run.task_overrides,
+      'config': run.config.to_dict(), 'seed': run.seed,
+      'samples': run.samples, 'iterations': learner.iteration,
+      'elapsed_seconds': run.elapsed(),
+      # A list, not a dict: JSON key sorting must not reorder it.
+      'observation_layout': [[k, v] for k, v in run.layout.items()],
+      'observation_size': run.observation_size, 'action_size': run.action_size,
+      'mirror_loss': learner.uses_mirror,
+      **({'blind': run.frozen.record()} if run.frozen else {}),
+      **({'command_offset': run.offset_record} if run.offset_record else {}),
+      **({'init_from': run.stage,
+          'total_samples': run.samples + run.stage['total_samples']} if run.stage else {})})
+  if path != run.paths.checkpoint:
+    return
+  title = f'{run.task} (seed {run.seed})'
+  plotting.plot_learning_curve(run.paths.metrics, os.path.join(run.paths.workdir, CURVE_NAME),
+                               title=title)
+  if os.path.exists(run.paths.episodes):
+    plotting.plot_success_curve(run.paths.episodes,
+                                os.path.join(run.paths.workdir, SUCCESS_CURVE_NAME),
+                                title=f'{title}: training episodes crossed')
+
+
+def _train_iterations(run, factory, total_samples, num_workers, executor, address,
+                      show_progress, checkpoint_interval_seconds, snapshot_samples, log):
+  """From the learner's iteration up to `total_samples` (rounded up to whole
+  iterations), with the progress bar and the environments closed at the end."""
+  per_iteration = run.config.samples_per_iteration
   total_iterations = max(1, math.ceil(total_samples / per_iteration))
-  start_iteration = agent.learner.iteration
-  metrics_log = loggers.CSVLogger(metrics_path, METRIC_FIELDS)
+  start_iteration = run.agent.learner.iteration
   bar = (progress_lib.ProgressBar(total_iterations * per_iteration,
                                   initial=start_iteration * per_iteration)
          if show_progress else None)
+  run.started = time.perf_counter()
+  environments, loop = _collection(run, factory, num_workers, executor, address, bar)
+  try:
+    _iterate(run, loop, range(start_iteration, total_iterations), bar,
+             checkpoint_interval_seconds, snapshot_samples)
+  finally:
+    environments.close()
+    if bar:
+      bar.close()
+  if start_iteration >= total_iterations:
+    log(f'{run.paths.checkpoint} already holds {start_iteration} iterations '
+        f'(>= {total_iterations}); nothing to train')
 
-  def save_checkpoint(path=checkpoint_path):
-    checkpoint.save(path, agent.learner.save(), {
-        'task': task, 'task_overrides': task_overrides,
-        'config': config.to_dict(), 'seed': seed,
-        'samples': agent.learner.iteration * per_iteration,
-        'iterations': agent.learner.iteration,
-        'elapsed_seconds': elapsed_before + time.perf_counter() - started,
-        # A list, not a dict: JSON key sorting must not reorder it.
-        'observation_layout': [[k, v] for k, v in layout.items()],
-        'observation_size': observation_size, 'action_size': action_size,
-        'mirror_loss': agent.learner.uses_mirror,
-        **({'blind': frozen.record()} if frozen else {}),
-        **({'command_offset': offset_record} if offset_record else {}),
-        **({'init_from': stage,
-            'total_samples': agent.learner.iteration * per_iteration
-                             + stage['total_samples']} if stage else {})})
-    if path != checkpoint_path:
-      return
-    plotting.plot_learning_curve(
-        metrics_path, os.path.join(workdir, CURVE_NAME),
-        title=f'{task} (seed {seed})')
-    if os.path.exists(episodes_path):
-      plotting.plot_success_curve(episodes_path, os.path.join(workdir, SUCCESS_CURVE_NAME),
-                                  title=f'{task} (seed {seed}): training episodes crossed')
 
-  started = time.perf_counter()
-  first_seeds = vector_env.environment_seeds(seed, start_iteration, config.num_envs)
-  done_before = start_iteration * per_iteration
+def _collection(run, factory, num_workers, executor, address, bar):
+  """(environments to close, the loop that collects one iteration's rollout)."""
+  config = run.config
+  start = run.agent.learner.iteration
+  first_seeds = vector_env.environment_seeds(run.seed, start, config.num_envs)
   if executor == 'ray' or num_workers != 0:
-    # Workers collect whole rollouts of their blocks (agents.rollout_workers).
-    from agents import rollout_workers  # pylint: disable=import-outside-toplevel
+    # Workers collect whole rollouts of their blocks (agents.training.rollout_workers).
+    from agents.training import rollout_workers  # pylint: disable=import-outside-toplevel
     spec = rollout_workers.WorkerSpec(
-        factory=factory, config=config, observation_size=observation_size,
-        action_size=env_action_size, layout=dict(layout), seed=seed,
-        mirror_maps=mirror_maps if agent.learner.uses_mirror else None,
-        blind=(frozen.path, frozen.sha256) if frozen else None,
-        command_offset=offset_record)
+        factory=factory, config=config, observation_size=run.observation_size,
+        action_size=run.env_action_size, layout=dict(run.layout), seed=run.seed,
+        mirror_maps=run.mirror_maps if run.agent.learner.uses_mirror else None,
+        blind=(run.frozen.path, run.frozen.sha256) if run.frozen else None,
+        command_offset=run.offset_record)
     pool = (rollout_workers.RayPool(spec, first_seeds, num_workers, address)
             if executor == 'ray' else
             rollout_workers.ProcessPool(spec, first_seeds, num_workers))
-    environments = loop = rollout_workers.WorkerLoop(agent, pool, config.rollout_length)
-  else:
-    # All environments and the actor in this process, stepped together.
-    environments = vector_env.InProcessEnvironments(factory, first_seeds)
-    loop = environment_loop.EnvironmentLoop(
-        environments, agent,
-        step_callback=(lambda n: bar.update(done_before + n)) if bar else None)
+    loop = rollout_workers.WorkerLoop(run.agent, pool, config.rollout_length)
+    return loop, loop
+  # All environments and the actor in this process, stepped together.
+  environments = vector_env.InProcessEnvironments(factory, first_seeds)
+  # While an iteration collects, the learner's count is the iterations before it.
+  step_callback = (lambda n: bar.update(run.samples + n)) if bar else None
+  loop = environment_loop.EnvironmentLoop(environments, run.agent, step_callback=step_callback)
+  return environments, loop
+
+
+def _iterate(run, loop, iterations, bar, checkpoint_interval_seconds, snapshot_samples):
+  """Collects and learns for `iterations`; logs each; checkpoints on time,
+  at each snapshot and at the end."""
+  config, per_iteration = run.config, run.config.samples_per_iteration
+  metrics_log = loggers.CSVLogger(run.paths.metrics, METRIC_FIELDS)
+  last_save = time.perf_counter()
   try:
-    last_save = time.perf_counter()
-    for iteration in range(start_iteration, total_iterations):
-      done_before = iteration * per_iteration
+    for iteration in iterations:
       result = loop.run(config.rollout_length, vector_env.environment_seeds(
-          seed, iteration, config.num_envs))
+          run.seed, iteration, config.num_envs))
       row = {k: result[k] for k in METRIC_FIELDS if k in result}
-      row.update({k: agent.last_metrics.get(k, math.nan)
+      row.update({k: run.agent.last_metrics.get(k, math.nan)
                   for k in METRIC_FIELDS if k not in row})
-      row.update(iteration=iteration + 1,
-                 samples=(iteration + 1) * per_iteration,
-                 elapsed_seconds=elapsed_before + time.perf_counter() - started)
+      row.update(iteration=iteration + 1, samples=(iteration + 1) * per_iteration,
+                 elapsed_seconds=run.elapsed())
       metrics_log.write(row)
-      if result.get('end_reasons') or result.get('reward_terms'):
-        with open(episodes_path, 'a') as f:
-          f.write(json.dumps({'iteration': iteration + 1, 'samples': row['samples'],
-                              'end_reasons': result['end_reasons'],
-                              'success': result.get('success') or {},
-                              'reward_terms': result['reward_terms']}) + '\n')
+      _log_episodes(run.paths.episodes, row, result)
       if snapshot_samples and (row['samples'] // snapshot_samples
                                > (row['samples'] - per_iteration) // snapshot_samples):
-        save_checkpoint(os.path.join(workdir, SNAPSHOT_DIR, f'{row["samples"]}.npz'))
+        _save_checkpoint(run, os.path.join(run.paths.workdir, SNAPSHOT_DIR,
+                                           f'{row["samples"]}.npz'))
       if bar:
         bar.set_results(result['episode_return'], result['episode_length'])
         bar.update((iteration + 1) * per_iteration, force=True)
       if (time.perf_counter() - last_save >= checkpoint_interval_seconds
-          or iteration + 1 == total_iterations):
-        save_checkpoint()
+          or iteration + 1 == iterations.stop):
+        _save_checkpoint(run)
         last_save = time.perf_counter()
   finally:
-    environments.close()
     metrics_log.close()
-    if bar:
-      bar.close()
-  if start_iteration >= total_iterations:
-    log(f'{checkpoint_path} already holds {start_iteration} iterations '
-        f'(>= {total_iterations}); nothing to train')
 
-  summary = {'task': task, 'seed': seed, 'iterations': agent.learner.iteration,
-             'samples': agent.learner.iteration * per_iteration}
-  if eval_episodes > 0:
-    controller = agents.load_controller(checkpoint_path)
-    summary['evaluation'] = evaluate(controller, factory, eval_episodes,
-                                     seed=10_000 + seed)
-    with open(os.path.join(workdir, EVAL_NAME), 'w') as f:
-      json.dump(summary, f, indent=2)
-    log(f'deterministic evaluation ({eval_episodes} episodes): return '
-        f'{summary["evaluation"]["episode_return"]:.3f}, length '
-        f'{summary["evaluation"]["episode_length"]:.1f}')
-  return summary
+
+def _log_episodes(path, row, result):
+  """One line of episodes.jsonl: how this iteration's episodes ended."""
+  if result.get('end_reasons') or result.get('reward_terms'):
+    with open(path, 'a') as f:
+      f.write(json.dumps({'iteration': row['iteration'], 'samples': row['samples'],
+                          'end_reasons': result['end_reasons'],
+                          'success': result.get('success') or {},
+                          'reward_terms': result['reward_terms']}) + '\n')

@@ -25,6 +25,12 @@ def pytest_configure(config):
   # purpose. `-m shipped` runs only them, `-m "not shipped"` the rest.
   config.addinivalue_line(
       "markers", "shipped: pins the behaviour of a shipped controller file")
+  # The integration tier: whole training runs, learning to a criterion, Ray
+  # clusters, commands end to end (each over ~5 s alone). README's test
+  # command leaves them out (-m "not slow", under 5 minutes); CI runs them
+  # after it (.ci/run), so nothing goes untested.
+  config.addinivalue_line(
+      "markers", "slow: an integration test over ~5 s, run by CI after the quick suite")
 
 
 @pytest.fixture(scope="session")

@@ -28,6 +28,7 @@ def fake_results(tmp_path_factory):
   return out
 
 
+@pytest.mark.slow
 def test_analyze_writes_thresholds_csv_and_the_png(fake_results, tmp_path, capsys):
   out = str(tmp_path / "analysis")
   assert analyze.main([fake_results, "--out", out, "--bootstrap", "50"]) == 0
@@ -57,6 +58,7 @@ def test_analyze_writes_thresholds_csv_and_the_png(fake_results, tmp_path, capsy
   assert not os.path.exists(os.path.join(fake_results, "thresholds.csv"))  # --out honoured
 
 
+@pytest.mark.slow
 def test_analyze_is_deterministic(fake_results, tmp_path):
   texts = []
   for name in ("a", "b"):
@@ -141,6 +143,7 @@ def test_a_note_says_each_sentence_once(tmp_path):
     assert len(sentences) == len(set(sentences)), row["note"]
 
 
+@pytest.mark.slow
 def test_the_thresholds_plot_names_every_controller_in_full_in_its_own_colour(
     tmp_path, monkeypatch):
   # Eleven names that agree in their first 14 characters, as the study's do.

@@ -84,6 +84,7 @@ def test_rows_are_picked_by_procedure_controller_and_level():
     carpet.level_rows(rows + [other_size], "gaps", "c", 0)
 
 
+@pytest.mark.slow
 def test_a_carpet_is_drawn_from_a_results_directory(tmp_path):
   out = str(tmp_path)
   sweep.run([procedures.get("bridges", levels=3, trials=3)], controllers.resolve(["scripted:zero"]),

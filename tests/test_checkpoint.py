@@ -109,6 +109,7 @@ def run(workdir, samples, resume):
                      show_progress=False, log=lambda _: None)
 
 
+@pytest.mark.slow
 def test_resumed_run_matches_uninterrupted_run(tmp_path):
   run(tmp_path / 'straight', 3 * 64, resume=False)
   run(tmp_path / 'resumed', 1 * 64, resume=False)
@@ -129,6 +130,7 @@ def test_resumed_run_matches_uninterrupted_run(tmp_path):
       assert a[key] == b[key], key
 
 
+@pytest.mark.slow
 def test_resume_refuses_a_different_config(tmp_path):
   run(tmp_path, 64, resume=False)
   config = toy_envs.tiny_config(num_envs=2, rollout_length=32,
@@ -141,6 +143,7 @@ def test_resume_refuses_a_different_config(tmp_path):
     run(tmp_path, 64, resume=False)
 
 
+@pytest.mark.slow
 def test_a_rerun_after_a_crash_before_the_first_checkpoint_repeats_no_rows(tmp_path):
   # The crashed run: three iterations logged, no checkpoint, a save torn mid-write.
   with open(tmp_path / 'metrics.csv', 'w') as f:

@@ -66,6 +66,7 @@ def skills_dir(tmp_path):
   return directory
 
 
+@pytest.mark.slow
 def test_parts_compose_in_the_order_the_spec_states(skills_dir):
   controller = agents.load_controller(skills_dir)
   assert isinstance(controller, heading_hold.HeadingHoldController)
@@ -90,6 +91,7 @@ def test_parts_compose_in_the_order_the_spec_states(skills_dir):
   assert not np.allclose(walk.act(timestep((0, 0, 0.3))), turn.act(timestep((0, 0, 0.3))))
 
 
+@pytest.mark.slow
 def test_parts_that_need_contradicting_task_options_are_refused(tmp_path):
   directory = str(tmp_path / 'clash')
   toy_network(os.path.join(directory, 'a.npz'), task_overrides={'stand_gait': True})

@@ -35,6 +35,7 @@ def episode_actions(controller, seed, steps=12):
   return np.array(actions)
 
 
+@pytest.mark.slow
 def test_controller_drives_a_plain_dm_env_loop(workdir):
   controller = agents.load_controller(str(workdir))  # A directory works too.
   env = toy_envs.PointMass(seed=1)
@@ -49,6 +50,7 @@ def test_controller_drives_a_plain_dm_env_loop(workdir):
   assert controller.metadata['task'] == 'point_mass'
 
 
+@pytest.mark.slow
 def test_deterministic_by_default_and_reset_forgets(workdir):
   controller = agents.load_controller(str(workdir / 'checkpoint.npz'))
   first = episode_actions(controller, seed=2)
@@ -57,6 +59,7 @@ def test_deterministic_by_default_and_reset_forgets(workdir):
   assert not np.allclose(first, episode_actions(noisy, seed=2))
 
 
+@pytest.mark.slow
 def test_sampled_actions_draw_fresh_noise_each_step(workdir):
   # The mean action skips the key split; sampling must still advance the key.
   noisy = agents.load_controller(str(workdir), deterministic=False)
@@ -67,6 +70,7 @@ def test_sampled_actions_draw_fresh_noise_each_step(workdir):
   assert not np.allclose(one, noisy.act(timestep))
 
 
+@pytest.mark.slow
 def test_controller_acts_with_the_trained_mean(workdir):
   # Same numbers as the learner's own actor network on the same inputs.
   controller = agents.load_controller(str(workdir))
@@ -86,6 +90,7 @@ def test_controller_acts_with_the_trained_mean(workdir):
                              rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_wrong_environment_is_refused(workdir):
   controller = agents.load_controller(str(workdir))
   with pytest.raises(ValueError, match='layout'):
@@ -106,10 +111,12 @@ def test_task_options_are_the_interface_options_it_was_trained_with():
   assert controller_lib.task_options_of({}) == {}
 
 
+@pytest.mark.slow
 def test_a_trained_controller_reports_its_task_options(workdir):
   assert agents.load_controller(str(workdir)).task_options == {}
 
 
+@pytest.mark.slow
 def test_extra_observations_are_ignored_and_missing_ones_refused(workdir):
   # A dict may hold more than the controller was trained on (a heading hold
   # reads the pelvis velocity beside it); it acts on its own names only.

@@ -33,6 +33,7 @@ def test_continuous_curve_is_the_mean_with_a_bootstrap_band():
   assert value[0] == pytest.approx(0.5) and 0.4 <= lo[0] < 0.5 < hi[0] <= 0.6
 
 
+@pytest.mark.slow
 def test_draw_writes_png_and_pdf_from_the_csv(tmp_path):
   out = str(tmp_path)
   refs = controllers.resolve(["scripted:zero"])
@@ -95,6 +96,7 @@ def _curves(ax):
   return [line for line in ax.get_lines() if not line.get_label().startswith("_")]
 
 
+@pytest.mark.slow
 def test_only_the_obstacles_that_were_run_get_columns(tmp_path, monkeypatch):
   out = str(tmp_path)
   _fake_results(out, "slopes", ["a"], levels=3)
@@ -109,6 +111,7 @@ def test_only_the_obstacles_that_were_run_get_columns(tmp_path, monkeypatch):
   figure.plt.close("all")
 
 
+@pytest.mark.slow
 def test_every_curve_has_a_colour_of_its_own_and_its_full_name(tmp_path, monkeypatch):
   names = [f"a_rather_long_controller_name_{i:02d}" for i in range(11)]
   out = str(tmp_path)
@@ -147,6 +150,7 @@ def test_refusal_rate_curve_and_its_wilson_band():
   assert lo[1] < 0.75 < hi[1]
 
 
+@pytest.mark.slow
 def test_a_refusal_rate_row_is_drawn_only_where_something_was_refused(tmp_path, monkeypatch):
   assert figure.figure_rows([_row("a", 0.0, "fall")]) == list(figure.ROWS)
   assert [m for m, _ in figure.figure_rows([_row("a", 0.0, "refused")])] == [

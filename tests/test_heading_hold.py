@@ -115,6 +115,7 @@ def _hold_directory(directory, gains):
   return directory
 
 
+@pytest.mark.slow
 def test_a_directory_with_a_hold_loads_wrapped_and_bad_gains_are_named(tmp_path):
   gains = heading_hold.Gains(velocity_gain=1.5)
   directory = _hold_directory(str(tmp_path / "blind"), dataclasses.asdict(gains))
@@ -146,6 +147,7 @@ def _offset_after(controller, seconds=12.0, seed=1001):
   return abs(-np.sin(heading) * d[0] + np.cos(heading) * d[1])
 
 
+@pytest.mark.slow
 @pytest.mark.shipped
 def test_the_hold_keeps_the_walking_policy_on_its_line(tmp_path):
   free = _offset_after(agents.load_controller(os.path.join(SHIPPED, "checkpoint.npz")))

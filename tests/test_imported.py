@@ -111,6 +111,7 @@ def test_folding_the_adapter_and_offset_into_the_network_changes_no_action():
       haiku_outputs(params, observations @ matrix.T + bias, (4, 3)) + offset, atol=1e-5)
 
 
+@pytest.mark.slow
 @pytest.mark.shipped
 def test_the_shipped_framework_network_reproduces_the_torch_outputs():
   fixture = np.load(os.path.join(SHIPPED, "fixture.npz"))

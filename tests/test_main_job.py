@@ -37,6 +37,7 @@ def _trials(out):
     return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
 def test_the_main_job_runs_a_real_controller_and_resumes_after_an_evaluation(
     tiny_controller, tmp_path):
   out = str(tmp_path / "results")

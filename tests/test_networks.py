@@ -23,6 +23,7 @@ def random_state(state, seed):
       treedef, [jax.random.normal(k, l.shape) for k, l in zip(keys, leaves)])
 
 
+@pytest.mark.slow
 def test_reset_flag_zeroes_the_state_inside_an_unroll():
   nets, params = make()
   obs = jax.random.normal(jax.random.PRNGKey(1), (6, 2, 5))
@@ -43,6 +44,7 @@ def test_reset_flag_zeroes_the_state_inside_an_unroll():
   assert not np.allclose(mean[:, 1], zero_start[:, 0])
 
 
+@pytest.mark.slow
 def test_reset_at_start_ignores_the_given_state_for_actor_and_critic():
   nets, params = make()
   obs = jax.random.normal(jax.random.PRNGKey(3), (4, 1, 5))
@@ -55,6 +57,7 @@ def test_reset_at_start_ignores_the_given_state_for_actor_and_critic():
     np.testing.assert_allclose(out_random, out_zero, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_unroll_equals_step_by_step():
   nets, params = make()
   obs = jax.random.normal(jax.random.PRNGKey(5), (5, 3, 5))
@@ -98,6 +101,7 @@ def test_fixed_std_and_learned_std():
   np.testing.assert_allclose(log_std, -1.0)
 
 
+@pytest.mark.slow
 def test_feed_forward_core_has_no_memory():
   nets, params = make(core='mlp')
   obs = jax.random.normal(jax.random.PRNGKey(7), (4, 1, 5))
@@ -125,6 +129,7 @@ def _layerwise_unroll(hidden_sizes):
       lambda x, f, s: networks.unroll('lstm', hidden_sizes, x, f, s)))
 
 
+@pytest.mark.slow
 def test_layerwise_lstm_has_hk_lstm_parameters_and_outputs():
   sizes = (6, 4)
   reference, layerwise = _haiku_lstm_unroll(sizes), _layerwise_unroll(sizes)

@@ -66,6 +66,7 @@ def _means(agent, observations):
   return np.asarray(mean), np.asarray(value)
 
 
+@pytest.mark.slow
 def test_a_widened_agent_acts_and_values_as_its_source_whatever_the_new_inputs(tmp_path):
   source, _ = _agent(4, seed=1)
   source.learner._normalizer.update(  # pylint: disable=protected-access

@@ -59,4 +59,7 @@ def test_the_readme_and_ci_install_through_the_constraints():
   assert len(installs) == 2  # the main job, the tests
   for line in installs:
     assert 'pip install -c constraints.txt -e ' in line, line
-  assert 'pip install -c constraints.txt -e ".[test]" && python -m pytest -q tests' in ci
+  # CI runs the README's test command as written, then the integration tier.
+  test_command = installs[1].split('&& pip install', 1)[1]
+  assert 'pip install ' + test_command.strip() in ci
+  assert '-m "not slow"' in test_command and 'python -m pytest -q -m slow tests' in ci

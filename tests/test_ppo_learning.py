@@ -12,6 +12,7 @@ def mean_return(results, last):
   return float(np.nanmean([r['episode_return'] for r in results[-last:]]))
 
 
+@pytest.mark.slow
 def test_learns_point_mass_with_mirror_loss():
   # Random policy: about -1.6 per 40-step episode; a good one about 33.
   config = toy_envs.tiny_config(
@@ -36,6 +37,7 @@ def memory_config(**overrides):
       **overrides))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('mode,length', [('chunks', 20), ('episodes', 8)])
 def test_lstm_recalls_a_cue(mode, length):
   # Query reward is 1 - (a - cue)^2: at most ~0.91 under the 0.3 action noise.
@@ -44,12 +46,14 @@ def test_lstm_recalls_a_cue(mode, length):
   assert mean_return(results, 5) > 0.6
 
 
+@pytest.mark.slow
 def test_feed_forward_policy_of_the_same_size_cannot_recall():
   # Without memory the best answer is 0, worth 1 - 1 - 0.09 = -0.09.
   _, results = toy_envs.train_iterations(MEMORY, memory_config(core='mlp'), 25)
   assert mean_return(results, 5) < 0.2
 
 
+@pytest.mark.slow
 def test_first_minibatch_sees_ratio_one_and_kl_stop_skips_the_rest():
   config = toy_envs.tiny_config(num_epochs=1, num_minibatches=1)
   _, results = toy_envs.train_iterations(toy_envs.PointMass, config, 1)
@@ -67,6 +71,7 @@ def test_first_minibatch_sees_ratio_one_and_kl_stop_skips_the_rest():
   assert results[0]['early_stopped'] == 1.0
 
 
+@pytest.mark.slow
 def test_critic_warmup_leaves_the_actor_and_its_adam_state_untouched():
   import jax  # pylint: disable=import-outside-toplevel
   config = toy_envs.tiny_config(critic_warmup_iterations=2, target_kl=None)
@@ -84,6 +89,7 @@ def test_critic_warmup_leaves_the_actor_and_its_adam_state_untouched():
   assert not same(before['params']['actor'], agent.learner.save()['params']['actor'])
 
 
+@pytest.mark.slow
 def test_value_scale_multiplies_the_critics_head():
   import jax  # pylint: disable=import-outside-toplevel
   import jax.numpy as jnp  # pylint: disable=import-outside-toplevel

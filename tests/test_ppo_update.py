@@ -60,6 +60,7 @@ def update_once(config, networks, seed=0):
   return state, new_state, summary, batch, normalizer
 
 
+@pytest.mark.slow
 def test_reported_kl_is_that_of_the_final_parameters_over_the_rollout():
   config, networks = make(num_minibatches=1)
   _, new_state, summary, batch, normalizer = update_once(config, networks)
@@ -84,6 +85,7 @@ def test_kl_of_an_unchanged_policy_is_zero_and_of_a_shifted_mean_is_known():
   assert float(kl(shifted, batch, normalizer)) == pytest.approx(1.5, rel=1e-4)
 
 
+@pytest.mark.slow
 def test_trust_region_undoes_the_step_that_crossed_the_target():
   config, networks = make(num_epochs=2, target_kl=1e-12)
   state, new_state, summary, _, _ = update_once(config, networks)
@@ -96,6 +98,7 @@ def test_trust_region_undoes_the_step_that_crossed_the_target():
   assert float(summary['approx_kl']) == pytest.approx(0.0, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_without_a_target_every_step_is_taken_and_logged():
   config, networks = make(num_epochs=3)
   _, _, summary, _, _ = update_once(config, networks)
@@ -142,6 +145,7 @@ def test_adaptive_rate_follows_the_kl(kl, expected):
   assert learning.adapt_learning_rate_scale(1.0, kl, fixed) == 1.0
 
 
+@pytest.mark.slow
 def test_actor_rate_scale_scales_the_actors_step_only():
   config, networks = make(num_minibatches=1)
   optimizer = learning.make_optimizer(config)
@@ -162,6 +166,7 @@ def test_actor_rate_scale_scales_the_actors_step_only():
     np.testing.assert_allclose(half, one, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_residual_head_starts_small_but_lets_the_lstm_learn():
   """A zero head gives the LSTM exactly zero gradient; the default small
   head gives it a gradient while its outputs stay within 0.01 rad."""

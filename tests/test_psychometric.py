@@ -76,6 +76,7 @@ def test_outcomes_drawn_from_a_known_function_give_it_back_within_the_intervals(
   assert analysis.deviance_df == LEVELS.size - 3 and analysis.deviance_p > 0.05
 
 
+@pytest.mark.slow
 def test_intervals_cover_the_truth_most_of_the_time():
   covered = [ps.analyse(_draw(TRUE, seed), bootstrap=100, seed=(seed,)).thresholds[0]
              for seed in range(10)]

@@ -28,6 +28,7 @@ def _footfalls(directory):
   return collections.Counter(tuple(r.values()) for r in _rows(directory, "footfalls.csv"))
 
 
+@pytest.mark.slow
 def test_ray_writes_the_local_executors_rows(tmp_path, ray_instance):
   study = [procedures.get("gaps", levels=3, trials=3), procedures.get("slopes", levels=2, trials=2)]
   refs = controllers.resolve(["scripted:zero"])
@@ -42,6 +43,7 @@ def test_ray_writes_the_local_executors_rows(tmp_path, ray_instance):
   assert open(tmp_path / "ray" / "trials.csv").read() == before
 
 
+@pytest.mark.slow
 def test_a_killed_ray_worker_loses_no_trial_and_duplicates_none(tmp_path, ray_instance):
   import ray_toys  # pylint: disable=import-outside-toplevel
   marker = os.environ[ray_toys.MARKER_VARIABLE]
@@ -83,6 +85,7 @@ def test_without_ray_installed_the_error_says_how_to_install(monkeypatch, tmp_pa
   assert not os.path.exists(tmp_path / "out")  # nothing written before the error
 
 
+@pytest.mark.slow
 def test_the_command_runs_on_ray(tmp_path, ray_instance, capsys):
   assert run.main(["gaps", "--executor", "ray", "--workers", "2", "--controllers",
                    "scripted:zero", "--backend", FAKE, "--levels", "2", "--trials", "2",

@@ -19,6 +19,7 @@ from rollout_helpers import (QUIET, SHORT, TINY, assert_first_batch_matches,  # 
                              blind_path)
 
 
+@pytest.mark.slow
 def test_the_first_batch_on_ray_is_the_in_process_one(blind_path, ray_instance):
   assert_first_batch_matches(
       blind_path, lambda spec, seeds: rollout_workers.RayPool(spec, seeds, num_workers=2))
@@ -32,6 +33,7 @@ def _train(workdir, samples, blind, executor, resume=False, num_workers=2):
   return state, loggers.read_csv(os.path.join(workdir, trainer.METRICS_NAME))
 
 
+@pytest.mark.slow
 def test_two_iterations_agree_and_a_run_resumes_across_executors(tmp_path, blind_path,
                                                                  ray_instance):
   per_iteration = TINY['num_envs'] * TINY['rollout_length']

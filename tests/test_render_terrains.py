@@ -18,6 +18,7 @@ def _backends():
   return [b for b in (chosen, "osmesa", "egl") if b != "disable"]
 
 
+@pytest.mark.slow
 def test_renders_a_terrain_and_a_contact_sheet(tmp_path):
   failures = []
   for backend in dict.fromkeys(_backends()):

@@ -166,6 +166,7 @@ def test_world_trials_of_the_zero_controller_replay_exactly(world_results):
     assert item.result.footfalls  # the standing pose's contacts at least
 
 
+@pytest.mark.slow
 def test_a_world_trial_is_filmed_as_a_filmstrip_and_a_video(world_results, tmp_path):
   strip, video = tmp_path / "strip.png", tmp_path / "trial.mp4"
   with_video = True

@@ -103,6 +103,7 @@ def visual_episode_timesteps(seed, steps=25):
   return timesteps
 
 
+@pytest.mark.slow
 def test_train_command_runs_end_to_end_on_a_visual_task(residual_run):
   done, workdir, blind_copy = residual_run
   assert done.returncode == 0, done.stderr[-3000:]
@@ -123,6 +124,7 @@ def test_train_command_runs_end_to_end_on_a_visual_task(residual_run):
     timestep = env.step(action)
 
 
+@pytest.mark.slow
 def test_a_zero_residual_acts_as_the_blind_controller(blind_path,
                                                       residual_run):
   _, workdir, _ = residual_run
@@ -140,6 +142,7 @@ def test_a_zero_residual_acts_as_the_blind_controller(blind_path,
       np.testing.assert_array_equal(got[10:], 0.0)
 
 
+@pytest.mark.slow
 def test_acting_adds_the_blind_controller_and_resets_its_state(blind_path):
   """The batched acting step, as in rollouts: N environments, auto-resets."""
   envs = vector_env.InProcessEnvironments(SHORT_VISUAL, [3, 4])
@@ -172,6 +175,7 @@ def test_acting_adds_the_blind_controller_and_resets_its_state(blind_path):
   envs.close()
 
 
+@pytest.mark.slow
 def test_frozen_blind_parameters_are_bit_identical_after_updates(blind_path):
   config = config_lib.PPOConfig(**TINY)
   envs = vector_env.InProcessEnvironments(SHORT_VISUAL, [5, 6])
@@ -202,6 +206,7 @@ def test_frozen_blind_parameters_are_bit_identical_after_updates(blind_path):
     assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
 
 
+@pytest.mark.slow
 def test_a_missing_or_changed_blind_controller_is_a_clear_error(
     residual_run, tmp_path, capsys):
   _, workdir, blind_copy = residual_run
@@ -238,6 +243,7 @@ def test_a_missing_or_changed_blind_controller_is_a_clear_error(
   assert 'no checkpoint file' in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_residual_trains_on_the_task_its_blind_controller_was_trained_on(tmp_path, capsys):
   # A blind controller that sees the pelvis velocity: the visual task must
   # show it that too, whether or not --env says so; contradicting it fails.
@@ -309,6 +315,7 @@ def _offset_observation(observation, value):
   return shifted
 
 
+@pytest.mark.slow
 def test_the_acting_step_offsets_the_blind_controllers_command(blind_path):
   offset = residual.CommandOffset(limit=0.4, gain=2.0)
   frozen, params, step, state, normalizer = batched_acting_step(blind_path, offset)
@@ -349,6 +356,7 @@ def offset_run(blind_path, tmp_path_factory):
   return workdir
 
 
+@pytest.mark.slow
 def test_a_controller_with_a_command_offset_acts_as_it_was_trained(blind_path, offset_run):
   metadata = checkpoint.read_metadata(os.path.join(offset_run, agents.CHECKPOINT_NAME))
   assert metadata['action_size'] == 13 and metadata['mirror_loss']
@@ -371,6 +379,7 @@ def test_a_controller_with_a_command_offset_acts_as_it_was_trained(blind_path, o
     np.testing.assert_array_equal(got[10:], 0.0)
 
 
+@pytest.mark.slow
 def test_a_command_offset_is_kept_on_resume_and_needs_a_base(blind_path, offset_run, capsys):
   with pytest.raises(checkpoint.CheckpointError, match='trained with command offset'):
     trainer.train(SHORT_VISUAL, 'visual_standard', config_lib.PPOConfig(**TINY), offset_run,
@@ -397,6 +406,7 @@ def test_a_command_offset_is_kept_on_resume_and_needs_a_base(blind_path, offset_
   assert 'expected a number > 0' in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_the_offset_probe_reports_the_offset_the_residual_asks_for(offset_run):
   """tools/command_offset_probe.py on a residual whose offset output is fixed."""
   import importlib.util  # pylint: disable=import-outside-toplevel

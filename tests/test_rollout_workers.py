@@ -13,11 +13,13 @@ from agents.training import trainer
 from rollout_helpers import assert_first_batch_matches, blind_path, in_process_batch  # pylint: disable=unused-import
 
 
+@pytest.mark.slow
 def test_the_first_batch_in_worker_processes_is_the_in_process_one(blind_path):
   assert_first_batch_matches(
       blind_path, lambda spec, seeds: rollout_workers.ProcessPool(spec, seeds, num_workers=2))
 
 
+@pytest.mark.slow
 def test_workers_give_the_residual_its_command_offset(blind_path):
   offset = residual.CommandOffset(limit=0.4)
   assert_first_batch_matches(
@@ -29,6 +31,7 @@ def test_workers_give_the_residual_its_command_offset(blind_path):
   assert batch.action.shape[-1] == 13
 
 
+@pytest.mark.slow
 def test_a_worker_that_cannot_start_says_why(blind_path):
   _, _, spec, seeds = in_process_batch(blind_path)
   wrong = spec._replace(blind=(spec.blind[0], '0' * 64))
@@ -46,6 +49,7 @@ def _train_point_mass(workdir, num_workers):
   return state
 
 
+@pytest.mark.slow
 def test_a_worker_count_reproduces_its_run_exactly(tmp_path):
   first = _train_point_mass(tmp_path / 'a', 2)
   again = _train_point_mass(tmp_path / 'b', 2)

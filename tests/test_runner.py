@@ -85,6 +85,7 @@ def _alive(group):
     return False
 
 
+@pytest.mark.slow
 def test_kill_9_mid_run_then_rerun_loses_repeats_and_duplicates_nothing(tmp_path):
   out = str(tmp_path / "killed")
   trials_csv = os.path.join(out, "trials.csv")
@@ -237,6 +238,7 @@ def _outside_controller(directory, action_size):
   return directory
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("workers", [1, 2])
 def test_a_run_that_failed_on_a_broken_controller_does_not_block_the_mended_one(
     tmp_path, capsys, workers):

@@ -21,6 +21,7 @@ def test_a_controller_that_falls_falls_in_every_condition():
     assert figures[turn]["fall_rate"] == 1.0 and figures[turn]["mean_seconds"] < 2.0
 
 
+@pytest.mark.slow
 def test_the_shipped_walker_does_not_fall_at_the_test_command(capsys):
   selection_figures.main([str(ROOT / 'controllers' / 'blind'), '--straight', '1', '--turns', '1'])
   line = capsys.readouterr().out.strip()

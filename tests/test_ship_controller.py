@@ -32,6 +32,7 @@ TINY = RUN + ['--set', 'hidden_sizes=16', '--set', 'critic_hidden_sizes=16',
               '--set', 'num_epochs=1']
 
 
+@pytest.mark.slow
 def test_ships_a_two_stage_curriculum_with_its_lineage(tmp_path):
   first, second = str(tmp_path / 'first'), str(tmp_path / 'second')
   assert train.main(TINY + ['--samples', '256', '--workdir', first]) == 0
@@ -96,6 +97,7 @@ def test_ships_a_two_stage_curriculum_with_its_lineage(tmp_path):
   assert not os.path.exists(os.path.join(out, 'evaluation.json'))
 
 
+@pytest.mark.slow
 def test_skills_and_the_hold_wrap_the_walker_and_a_new_walker_keeps_them(tmp_path):
   walker, stand, turn = (str(tmp_path / n) for n in ('walker', 'stand', 'turn'))
   for run in (walker, stand, turn):
@@ -134,6 +136,7 @@ def _shipped_tiny_base(tmp_path):
   return base, out
 
 
+@pytest.mark.slow
 def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
   base, out = _shipped_tiny_base(tmp_path)
   run = str(tmp_path / 'visual')
@@ -169,6 +172,7 @@ def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
   assert checkpoint.read_metadata(os.path.join(again, 'checkpoint.npz'))['iterations'] == 4
 
 
+@pytest.mark.slow
 def test_a_residual_with_a_command_offset_ships_with_it(tmp_path):
   base, out = _shipped_tiny_base(tmp_path)
   run = str(tmp_path / 'visual')

@@ -41,6 +41,7 @@ def test_every_shipped_controller_directory_loads_with_its_checksums():
     assert callable(controller.act) and composition.checksum(os.path.join(directory, name))
 
 
+@pytest.mark.slow
 def test_the_framework_blind_controller_walks_at_its_commanded_speeds():
   controller = agents.load_controller(os.path.join(ROOT, "controllers", "framework_blind"))
   for speed in (0.4, 1.2):

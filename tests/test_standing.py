@@ -65,6 +65,7 @@ def test_networks_that_disagree_are_refused():
     standing.StandWalkController(Constant(2.0), Constant(1.0, layout=LAYOUT[:2]))
 
 
+@pytest.mark.slow
 @pytest.mark.shipped
 def test_the_shipped_blind_controller_stands_on_zero_and_walks_on_a_command():
   import cassie_suite  # pylint: disable=import-outside-toplevel

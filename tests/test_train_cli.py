@@ -68,6 +68,7 @@ def test_overrides_are_typed():
   assert config.target_kl is None and config.discount == 0.9
 
 
+@pytest.mark.slow
 def test_trains_blind_end_to_end_and_resumes(tmp_path):
   workdir = str(tmp_path / 'blind')
   command = [sys.executable, '-m', 'agents.train', '--task', 'blind',
@@ -141,6 +142,7 @@ def _adam_count(path):
   return int(counts[0])
 
 
+@pytest.mark.slow
 def test_init_from_carries_adams_moments_unless_told_not_to(tmp_path):
   base = ['--task', 'blind', '--num-workers', '0', '--eval-episodes', '0',
           '--no-progress', '--samples', '128'] + TINY
@@ -166,6 +168,7 @@ def test_init_from_carries_adams_moments_unless_told_not_to(tmp_path):
     train.main(base + ['--workdir', str(tmp_path / 'x'), '--fresh-optimizer'])
 
 
+@pytest.mark.slow
 def test_init_from_starts_a_curriculum_stage(tmp_path, capsys):
   first = str(tmp_path / 'first')
   base = ['--task', 'blind', '--num-workers', '0', '--eval-episodes', '0',
@@ -236,6 +239,7 @@ SHORT_VISUAL = ['--env', 'terrain=flat', '--env', 'time_limit=0.2', '--num-worke
                 '--eval-episodes', '0', '--no-progress', '--samples', '128'] + TINY
 
 
+@pytest.mark.slow
 def test_a_visual_task_trains_a_residual_on_the_studys_base_by_default(
     tmp_path, capsys, monkeypatch):
   monkeypatch.chdir(REPO)

@@ -64,6 +64,7 @@ def _turn_episode(controller, command=(0.8, 0.0, 0.3), seconds=5.0, seed=1001):
   return env.task.end_reason
 
 
+@pytest.mark.slow
 @pytest.mark.shipped
 def test_the_shipped_controller_turns_where_its_straight_walker_falls():
   controller = agents.load_controller(SHIPPED)

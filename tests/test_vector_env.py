@@ -47,6 +47,7 @@ def test_reset_reseeds_so_episodes_replay_exactly():
     np.testing.assert_array_equal(a.observation, b.observation)
 
 
+@pytest.mark.slow
 def test_worker_processes_match_in_process_environments():
   seeds = vector_env.environment_seeds(5, 1, 3)
   local = run(vector_env.InProcessEnvironments(toy_envs.PointMass, seeds),

@@ -20,30 +20,16 @@ the code version differing from the manifest's).
 along +y, offscreen: with MUJOCO_GL unset, through OSMesa (software; Debian:
 `apt-get install -y libosmesa6`), or EGL where OSMesa is not installed. The
 video needs `pip install imageio==2.38.1 imageio-ffmpeg==0.8.1` (setup.py's
-"video" extra). Exit status 77: no OpenGL context could be made. (Used as a
-library, set MUJOCO_GL before MuJoCo is first imported: it reads it once.)
+"video" extra). Exit status 77: no OpenGL context could be made. (The command
+chooses before MuJoCo is first imported, `protocols/replay.py`; used as a
+library, set MUJOCO_GL before that: MuJoCo reads it once.)
 """
-import ctypes.util
-import os
-import sys
-
-
-def _choose_offscreen_gl():
-  """MuJoCo reads MUJOCO_GL once, when first imported: choose before that.
-  OSMesa renders on the CPU anywhere; EGL is the fallback where it is missing
-  (Mesa's EGL renders on the CPU too when there is no GPU)."""
-  if "MUJOCO_GL" not in os.environ:
-    os.environ["MUJOCO_GL"] = "osmesa" if ctypes.util.find_library("OSMesa") else "egl"
-
-
-if __name__ == "__main__":
-  _choose_offscreen_gl()
-
-# pylint: disable=wrong-import-position
 import argparse
 import csv
 import dataclasses
 import json
+import os
+import sys
 
 from protocols.trials import controllers as controllers_lib
 from protocols.trials import footfalls as footfalls_lib

@@ -88,7 +88,7 @@ def test_rows_are_picked_by_procedure_controller_and_level():
 def test_a_carpet_is_drawn_from_a_results_directory(tmp_path):
   out = str(tmp_path)
   sweep.run([procedures.get("bridges", levels=3, trials=3)], controllers.resolve(["scripted:zero"]),
-          out, 1, "protocols.trials.fake_world:make_scene", progress=False)
+            out, 1, "protocols.trials.fake_world:make_scene", progress=False)
   level = os.path.join(out, "level.png")
   points = carpet.carpet(out, "bridges", "scripted:zero", 1, level)
   assert {p.trial_index for p in points} == {0, 1, 2}

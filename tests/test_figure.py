@@ -38,7 +38,7 @@ def test_draw_writes_png_and_pdf_from_the_csv(tmp_path):
   out = str(tmp_path)
   refs = controllers.resolve(["scripted:zero"])
   sweep.run([procedures.get("bridges", levels=3, trials=2)], refs, out, 1,
-          "protocols.trials.fake_world:make_scene", progress=False)
+            "protocols.trials.fake_world:make_scene", progress=False)
   paths = figure.draw(out)
   assert [os.path.basename(p) for p in paths] == ["figure.png", "figure.pdf"]
   with open(paths[0], "rb") as f:
@@ -79,7 +79,7 @@ def _fake_results(out, procedure, names, levels=2):
   """A fake-world run of `names` (each the scripted stand-in) on one procedure."""
   refs = [controllers.ControllerRef(n, "scripted:zero", f"{i:064x}") for i, n in enumerate(names)]
   sweep.run([procedures.get(procedure, levels=levels, trials=1)], refs, out, 1,
-          "protocols.trials.fake_world:make_scene", progress=False)
+            "protocols.trials.fake_world:make_scene", progress=False)
 
 
 def _drawn(monkeypatch, out, **kwargs):

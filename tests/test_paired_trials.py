@@ -54,7 +54,7 @@ def test_the_command_pairs_a_results_directory_with_another(tmp_path, capsys):
   gaps = procedures.get("gaps", levels=2, trials=2)
   for directory in ("one", "two"):
     sweep.run([gaps], controllers.resolve(["scripted:zero"]), str(tmp_path / directory), 1,
-            "protocols.trials.fake_world:make_scene", progress=False)
+              "protocols.trials.fake_world:make_scene", progress=False)
   assert paired_trials.main([str(tmp_path / "one"), "gaps", "scripted:zero",
                              f"{tmp_path / 'two'}:scripted:zero"]) == 0
   out = capsys.readouterr().out

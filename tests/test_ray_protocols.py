@@ -72,7 +72,7 @@ def test_executor_errors_are_clear(tmp_path, capsys):
   assert "no executor but the local one" in capsys.readouterr().err
   with pytest.raises(ValueError, match="executor must be"):
     sweep.run([procedures.get("gaps", levels=1, trials=1)], [], str(tmp_path), 1,
-            executor="slurm")
+              executor="slurm")
 
 
 def test_without_ray_installed_the_error_says_how_to_install(monkeypatch, tmp_path):
@@ -81,7 +81,7 @@ def test_without_ray_installed_the_error_says_how_to_install(monkeypatch, tmp_pa
     ray_runtime.import_ray()
   with pytest.raises(ImportError, match="needs Ray"):
     sweep.run([procedures.get("gaps", levels=1, trials=1)], controllers.resolve(["scripted:zero"]),
-            str(tmp_path / "out"), 1, FAKE, progress=False, executor="ray")
+              str(tmp_path / "out"), 1, FAKE, progress=False, executor="ray")
   assert not os.path.exists(tmp_path / "out")  # nothing written before the error
 
 

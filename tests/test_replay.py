@@ -30,7 +30,7 @@ def world_results(tmp_path_factory):
   pytest.importorskip("cassie_suite")
   out = str(tmp_path_factory.mktemp("world"))
   sweep.run([procedures.get("gaps", levels=2, trials=1)], ZERO, out, 1, sweep.DEFAULT_BACKEND,
-          progress=False)
+            progress=False)
   return out
 
 

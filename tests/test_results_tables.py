@@ -16,7 +16,7 @@ _spec.loader.exec_module(results_tables)
 def test_one_row_per_controller_and_band_with_the_success_of_its_trials(tmp_path):
   gaps = procedures.get("gaps", levels=5, trials=2)
   sweep.run([gaps], controllers.resolve(["scripted:zero"]), str(tmp_path), workers=1,
-          backend="protocols.trials.fake_world:make_scene", progress=False)
+            backend="protocols.trials.fake_world:make_scene", progress=False)
   rows = tables.read_trials(str(tmp_path / "trials.csv"))
   text = results_tables.table(rows, "gaps", 5, np.random.default_rng(0))
   lines = text.splitlines()

@@ -54,7 +54,7 @@ def test_retiring_moves_every_row_to_the_archive_and_frees_the_name(tmp_path):
   reshipped = controllers.ControllerRef("zero", "scripted:zero", "c" * 64)
   with pytest.raises(ValueError, match="changed"):
     sweep.run(STUDY, [controllers.ControllerRef("other", "scripted:zero", "d" * 64)], out,
-            workers=1, backend=FAKE, progress=False)
+              workers=1, backend=FAKE, progress=False)
   rows = sweep.run(STUDY, [reshipped], out, workers=1, backend=FAKE, progress=False)
   assert len(rows) == 6
   assert _manifest(out)["controllers"]["zero"]["sha256"] == "c" * 64

@@ -381,11 +381,11 @@ def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
   completed = results.open()
   # As protocols.run: refused now, written as controllers produce rows.
   recorder = sweep.open_manifest(out, procedure_list, controller_refs, backend, argv,
-                                   completed)
+                                 completed)
   refs = {ref.name: ref for ref in controller_refs}
   quests = restore_all(procedure_list, controller_refs, out)
   bar = sweep.Progress(sum(max(q.budget, len(q.history)) for _, _, q in quests),
-                         sum(len(q.history) for _, _, q in quests), enabled=progress)
+                       sum(len(q.history) for _, _, q in quests), enabled=progress)
   worker = None
   try:
     for p, name, quest in quests:

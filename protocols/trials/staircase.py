@@ -300,14 +300,14 @@ def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
   completed = results.open()
   # As protocols.run: refused now, written as controllers produce rows.
   recorder = sweep.open_manifest(out, procedure_list, controller_refs, backend, argv,
-                                   completed)
+                                 completed)
   refs = {ref.name: ref for ref in controller_refs}
   staircases = restore_all(procedure_list, controller_refs, out)
   # The bar counts the whole budget of each unfinished staircase; one that
   # decides earlier gives its unused trials back.
   planned = lambda s: len(s.history) if s.finished else max(s.budget, len(s.history))
   bar = sweep.Progress(sum(planned(s) for _, _, s in staircases),
-                         sum(len(s.history) for _, _, s in staircases), enabled=progress)
+                       sum(len(s.history) for _, _, s in staircases), enabled=progress)
   worker = None
   try:
     for p, name, staircase in staircases:

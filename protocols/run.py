@@ -4,17 +4,19 @@
       [--size quick|study|full] [--levels N --trials M] [--workers K] [--out results/]
       [--seed N] [--executor local|ray [--address auto|HOST:PORT]]
 
-With no --controllers it tests the study's comparison on that obstacle:
-framework_blind (the blind base), the obstacle's single-test controller
-(visual_single_<obstacle>) and visual_multi, from the shipped controllers;
-`all` as the procedure tests the four single-test ones beside the other
-two. `--controllers all` tests every shipped controller. `--seed N` (N >= 1)
+With no --controllers it tests the blind base against the controllers
+trained on the obstacles being run, from the shipped controllers: on one
+obstacle framework_blind and its single-test controller
+(visual_single_<obstacle>); with `all` as the procedure the four
+single-test ones and visual_multi (trained on all four) as well.
+`--controllers all` tests every shipped controller. `--seed N` (N >= 1)
 is a replication: every trial gets a fresh seed derived from N
 (protocols.procedures); the default, 0, is the study's seeds. A results
 directory holds one seed (manifest.json records it) and refuses another.
 
 Trials run in parallel over K workers (default: all cores), grouped by
-difficulty level so that each worker compiles one model per level: local
+difficulty level; a worker compiles one model per controller interface and
+moves the terrain to each trial's level at its reset: local
 processes, or with `--executor ray` Ray actors on this machine or a cluster
 (protocols/trials/executor.py; docs/cluster.md). The
 run is resumable: trials.csv and footfalls.csv are append-only, each trial's
@@ -37,7 +39,10 @@ DEFAULT_BACKEND = sweep.DEFAULT_BACKEND
 
 # --- Which controllers. ------------------------------------------------------------
 
-# The study's comparison on one obstacle, around its single-test controller.
+# The default comparison: the blind base against the controllers trained on
+# the obstacles being run. visual_multi joins only a run of all four (its
+# regimen): on one obstacle it would add half again to the main job's time,
+# which a first look keeps under two minutes.
 BASE_CONTROLLER = "framework_blind"
 SINGLE_TEST = "visual_single_{}"
 MULTI_TEST = "visual_multi"
@@ -46,10 +51,12 @@ ALL = "all"  # --controllers all: every shipped controller
 
 def comparison(procedure_names):
   """The shipped controllers' names a run of `procedure_names` tests by
-  default: the blind base, each obstacle's single-test controller, the
-  multi-test one."""
-  return ([BASE_CONTROLLER] + [SINGLE_TEST.format(n) for n in procedure_names]
-          + [MULTI_TEST])
+  default: the blind base and each obstacle's single-test controller, and
+  the multi-test one when every obstacle is run."""
+  names = [BASE_CONTROLLER] + [SINGLE_TEST.format(n) for n in procedure_names]
+  if set(procedure_names) == set(procedures.NAMES):
+    names.append(MULTI_TEST)
+  return names
 
 
 def controller_refs(text, procedure_names):
@@ -96,8 +103,8 @@ def _parser():
   parser.add_argument("--controllers", help="comma-separated controller directories, "
                       "python:package.module:factory (an outside controller) or scripted:zero; "
                       "'all': every shipped controller (controllers/ or "
-                      "$CASSIE_SUITE_CONTROLLERS); default: the study's comparison for the "
-                      "obstacle: framework_blind, visual_single_<obstacle>, visual_multi")
+                      "$CASSIE_SUITE_CONTROLLERS); default: framework_blind and "
+                      "visual_single_<obstacle> (with all: the four and visual_multi)")
   parser.add_argument("--size", choices=tuple(procedures.SIZES), default=procedures.DEFAULT_SIZE,
                       help="quick: 11 levels x 5 trials; study: 21 x 20; full: the study's "
                       "101 x 50")

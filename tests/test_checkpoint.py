@@ -33,6 +33,21 @@ def test_round_trip_keeps_values_dtypes_and_metadata(tmp_path):
     assert all(data[name].dtype != object for name in data.files)
 
 
+def test_a_shape_only_template_rebuilds_the_tree_and_checks_each_leaf(tmp_path):
+  """Loading a policy builds its template with jax.eval_shape (no compiled
+  initialisers): shapes and dtypes alone must restore and check the tree."""
+  import jax  # pylint: disable=import-outside-toplevel
+  path = str(tmp_path / 'c.npz')
+  checkpoint.save(path, sample_tree(), {})
+  shapes = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype), sample_tree())
+  tree, _ = checkpoint.load(path, template=shapes)
+  np.testing.assert_array_equal(tree['params']['w'], sample_tree()['params']['w'])
+  wrong = dict(shapes, params=dict(shapes['params'],
+                                   b=jax.ShapeDtypeStruct((4,), np.float32)))
+  with pytest.raises(checkpoint.CheckpointError, match=r"shape \(3,\)"):
+    checkpoint.load(path, template=wrong)
+
+
 def test_failed_write_leaves_the_previous_checkpoint(tmp_path, monkeypatch):
   path = str(tmp_path / 'c.npz')
   checkpoint.save(path, sample_tree(), {'samples': 1})

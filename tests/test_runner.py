@@ -159,6 +159,39 @@ def test_a_worker_builds_each_scene_with_its_controllers_task_options(monkeypatc
   assert calls == [("blind", ()), ("blind", ({"observe_velocity": True},))]
 
 
+class _EveryLevelScene(fake_world.FakeScene):
+  """A stand-in that, like the world's scene, takes each trial's level from its spec."""
+  serves_every_level = True
+
+
+def test_a_worker_compiles_a_scene_per_interface_or_per_level_and_interface(monkeypatch):
+  """Chunks alternating between two controller interfaces over three levels:
+  a scene that serves every level is compiled once per interface, any other
+  once per level and interface, and a kept one is reused, not rebuilt."""
+  chunks = [("zero", 0), ("seeing", 0), ("zero", 1), ("seeing", 1), ("zero", 2), ("zero", 1)]
+  # Kept at most Worker.MAX_SCENES = 4: level 2's scene pushes out level 0's.
+  for every_level, want in ((False, [("blind", 0), ("seeing", 0), ("blind", 1), ("seeing", 1),
+                                     ("blind", 2)]),
+                            (True, [("blind", 0), ("seeing", 0)])):
+    built = []
+
+    def scene(procedure, level_index, task_name="blind", *options, every_level=every_level):
+      built.append(("seeing" if options else task_name, level_index))
+      kind = _EveryLevelScene if every_level else fake_world.FakeScene
+      return kind(procedure.apparatus, float(procedure.difficulties[level_index]))
+
+    monkeypatch.setattr(executor.agents, "import_entry", lambda backend, *what: scene)
+    refs = {"zero": controllers.ZeroController(), "seeing": _SeeingController()}
+    monkeypatch.setattr(executor.controllers_lib, "load", lambda ref: refs[ref.name])
+    worker = executor.Worker("unused")
+    procedure = procedures.get("slopes", levels=3, trials=1)
+    for name, level in chunks:
+      ref = controllers.ControllerRef(name, "scripted:zero", "x")
+      (result,) = worker.run(executor.Chunk(procedure, ref, level, (0,)))
+      assert result.spec.level_index == level
+    assert built == want
+
+
 def test_a_second_writer_of_the_same_directory_is_refused(tmp_path, capsys):
   # Two runs appending to one directory would run and write the same trials twice.
   out = str(tmp_path)
@@ -312,7 +345,8 @@ def test_a_replication_seed_gives_fresh_trials_recorded_and_never_mixed(tmp_path
 
 # --- The main job's controllers. --------------------------------------------------------
 
-def test_the_main_job_tests_the_studys_comparison_for_its_obstacle(tmp_path, monkeypatch):
+def test_the_main_job_tests_the_base_against_the_controllers_trained_for_the_run(
+    tmp_path, monkeypatch):
   from agents.controllers import composition  # pylint: disable=import-outside-toplevel
   names = ["blind", "framework_blind", "visual_multi", "visual_single_gaps",
            "visual_single_slopes", "visual_standard"]
@@ -323,14 +357,15 @@ def test_the_main_job_tests_the_studys_comparison_for_its_obstacle(tmp_path, mon
     composition.write_spec(str(directory), {"root": {"kind": "network", "file": "params.npz"}})
   monkeypatch.setenv(controllers.CONTROLLERS_VARIABLE, str(tmp_path))
   assert [r.name for r in run.controller_refs(None, ["slopes"])] == [
-      "framework_blind", "visual_single_slopes", "visual_multi"]
+      "framework_blind", "visual_single_slopes"]
   assert [r.name for r in run.controller_refs("all", ["slopes"])] == names
   with pytest.raises(ValueError, match="visual_single_dropoffs"):  # not shipped here
     run.controller_refs(None, list(procedures.NAMES))
   monkeypatch.delenv(controllers.CONTROLLERS_VARIABLE)
-  # The checkout's own: the study's three for slopes; all four obstacles' for 'all'.
+  # The checkout's own: the base and slopes' own for slopes; for 'all' the
+  # four obstacles' own and visual_multi, trained on all four.
   assert [r.name for r in run.controller_refs(None, ["slopes"])] == [
-      "framework_blind", "visual_single_slopes", "visual_multi"]
+      "framework_blind", "visual_single_slopes"]
   assert [r.name for r in run.controller_refs(None, list(procedures.NAMES))] == [
       "framework_blind", "visual_single_slopes", "visual_single_dropoffs",
       "visual_single_gaps", "visual_single_bridges", "visual_multi"]

@@ -128,6 +128,22 @@ def test_a_world_trial_starts_where_asked_and_replays():
   assert in_run.footfalls and in_run.footfalls[0].initial
 
 
+def test_one_world_scene_serves_every_level_as_a_scene_compiled_for_it():
+  """A scene compiled for level 0 runs a level-2 trial exactly as a scene
+  compiled for level 2 does, and reports level 2's apparatus."""
+  procedure = dataclasses.replace(procedures.get("gaps", levels=3, trials=1), time_limit=1.0)
+  shared = _world_scene(procedure, 0)
+  assert shared.serves_every_level
+  zero = controllers.ZeroController()
+  trial.run_trial(shared, zero, procedure.trial(0, 0), procedure)
+  spec = procedure.trial(2, 0)
+  reused = trial.run_trial(shared, zero, spec, procedure)
+  own = trial.run_trial(_world_scene(procedure, 2), zero, spec, procedure)
+  assert dataclasses.replace(reused, wall_time=0) == dataclasses.replace(own, wall_time=0)
+  assert shared.apparatus == own.apparatus
+  assert shared.apparatus.far_edge_x > shared.apparatus.near_edge_x  # a gap, not level 0's
+
+
 def test_a_world_scene_runs_the_task_with_the_controllers_interface_options():
   procedure = dataclasses.replace(procedures.get("slopes", levels=3, trials=2), time_limit=1.0)
   plain = _world_scene(procedure, 0)

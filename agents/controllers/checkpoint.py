@@ -48,9 +48,14 @@ def flatten_tree(tree) -> dict[str, np.ndarray]:
 
 def unflatten_like(template, flat: dict[str, np.ndarray],
                    source: str = 'checkpoint'):
-  """Rebuilds `template`'s structure from `flat`, checking every leaf."""
+  """Rebuilds `template`'s structure from `flat`, checking every leaf.
+
+  `template`'s leaves may be arrays or jax.ShapeDtypeStruct's (from
+  `jax.eval_shape`): only their shapes and dtypes are read.
+  """
   leaves_with_paths, treedef = jax.tree_util.tree_flatten_with_path(template)
-  expected = {_leaf_key(p): np.asarray(leaf) for p, leaf in leaves_with_paths}
+  expected = {_leaf_key(p): jax.ShapeDtypeStruct(np.shape(leaf), np.dtype(leaf.dtype))
+              for p, leaf in leaves_with_paths}
   missing = sorted(set(expected) - set(flat))
   extra = sorted(set(flat) - set(expected))
   if missing or extra:

@@ -176,8 +176,9 @@ def load_policy(path: str) -> Policy:
         f'{path}: metadata lacks a usable config/observation_size/action_size '
         f'({error})') from error
   networks = networks_lib.make_networks(observation_size, action_size, config)
-  template = jax.tree.map(np.asarray,
-                          networks.init(jax.random.PRNGKey(0))['actor'])
+  # Only the tree's shapes are needed: eval_shape traces `init` without
+  # compiling its initialisers, which took ~9 s per network on 2 cores.
+  template = jax.eval_shape(networks.init, jax.random.PRNGKey(0))['actor']
   actor_flat = {k[len('params/actor/'):]: v for k, v in flat.items()
                 if k.startswith('params/actor/')}
   actor_params = checkpoint.unflatten_like(template, actor_flat, source=path)

@@ -1,5 +1,6 @@
-"""Running chunks of trials (one controller at one level, one compiled scene): in this
-process, in local worker processes, or on Ray actors (the Ray half below).
+"""Running chunks of trials (one controller at one level): in this process, in
+local worker processes, or on Ray actors (the Ray half below). A worker keeps
+its compiled scenes, one per controller interface for the world's.
 """
 import collections
 import dataclasses
@@ -34,7 +35,7 @@ def scene_factory(backend):
 
 @dataclasses.dataclass(frozen=True)
 class Chunk:
-  """Trials of one controller at one level: one scene (one compile) serves them."""
+  """Trials of one controller at one level, run in one scene."""
   procedure: procedures.Procedure
   controller: controllers_lib.ControllerRef
   level_index: int
@@ -44,31 +45,46 @@ class Chunk:
 # --- Running chunks. -----------------------------------------------------------
 
 class Worker:
-  """Runs chunks; keeps its controllers and its last scene."""
+  """Runs chunks; keeps its controllers and its scenes.
+
+  A scene that `serves_every_level` (the world's) is kept per task
+  interface, so that a worker alternating between controllers compiles
+  each interface once; any other scene is kept for its level only.
+  """
+
+  # Scenes kept at once: a run's controllers rarely have more interfaces.
+  MAX_SCENES = 4
 
   def __init__(self, backend):
     self._make_scene = scene_factory(backend)
     self._controllers = {}
-    self._scene_key, self._scene = None, None
+    self._scenes = collections.OrderedDict()  # key -> scene, oldest first
+
+  def _scene(self, chunk, task, options):
+    key = (manifest_lib.procedure_key(chunk.procedure), task,
+           json.dumps(options, sort_keys=True))
+    scene = self._scenes.get(key) or self._scenes.get(key + (chunk.level_index,))
+    if scene is None:
+      while len(self._scenes) >= self.MAX_SCENES:
+        self._scenes.popitem(last=False)  # free the oldest model before the next compile
+      # Options only when there are some: a backend may take three arguments.
+      scene = self._make_scene(chunk.procedure, chunk.level_index, task,
+                               *([options] if options else []))
+      if not getattr(scene, "serves_every_level", False):
+        key += (chunk.level_index,)
+      self._scenes[key] = scene
+    return scene
 
   def run(self, chunk):
     ref = chunk.controller
     if ref.name not in self._controllers:
       self._controllers[ref.name] = controllers_lib.load(ref)
     controller = self._controllers[ref.name]
-    task = controllers_lib.task_name(controller)
-    options = controllers_lib.task_options(controller)
-    key = (manifest_lib.procedure_key(chunk.procedure), chunk.level_index, task,
-           json.dumps(options, sort_keys=True))
-    if key != self._scene_key:
-      self._scene = None  # free the old model before compiling the next
-      # Options only when there are some: a backend may take three arguments.
-      self._scene = self._make_scene(chunk.procedure, chunk.level_index, task,
-                                     *([options] if options else []))
-      self._scene_key = key
+    scene = self._scene(chunk, controllers_lib.task_name(controller),
+                        controllers_lib.task_options(controller))
     for trial_index in chunk.trial_indices:
       spec = chunk.procedure.trial(chunk.level_index, trial_index)
-      yield trial.run_trial(self._scene, controller, spec, chunk.procedure, ref.name)
+      yield trial.run_trial(scene, controller, spec, chunk.procedure, ref.name)
 
 
 def _die_with_parent(parent):

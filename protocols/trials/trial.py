@@ -12,7 +12,9 @@ not care whether it is cassie_suite's world (WorldScene) or a stand-in
   sample() -> Sample: what the measures and the judge need, now.
 A scene factory, make_scene(procedure, level_index, task_name[, task_options])
 -> scene (the options only when the controller has some: its interface), is
-called once per difficulty level (one MJCF compile per level).
+called once per difficulty level (one MJCF compile per level), unless the
+scene says `serves_every_level`: it then takes each trial's difficulty from
+the spec at `begin`, and one compile serves every level of the procedure.
 
 A controller has reset() and act(timestep) -> action (agents.load_controller
 returns one; protocols.trials.controllers has scripted ones).
@@ -163,10 +165,18 @@ class WorldScene:
   stumble_contact(physics).
   """
 
-  def __init__(self, make_env):
-    """make_env(start) builds the environment, `start` being its start-pose callable."""
+  # The world's arenas are compiled at difficulty 0 and every reset moves the
+  # terrain to its episode's difficulty in place, so one compiled scene gives
+  # every level bit for bit what a scene compiled for it would (tested).
+  serves_every_level = True
+
+  def __init__(self, make_env, difficulty=0.0):
+    """make_env(start, difficulty) builds the environment, `start` being its
+    start-pose callable and `difficulty` its per-episode difficulty callable;
+    `difficulty` is the level of the compiling reset."""
     self._spec = None
-    self._env = make_env(self._start_pose)
+    self._first_difficulty = float(difficulty)
+    self._env = make_env(self._start_pose, self._episode_difficulty)
     self._task = self._env.task
     self._walker = self._task.walker
     # A first reset compiles the model, so that every trial's reset, in a run
@@ -183,6 +193,10 @@ class WorldScene:
   @property
   def env(self):
     return self._env
+
+  def _episode_difficulty(self, random_state):
+    del random_state
+    return self._first_difficulty if self._spec is None else self._spec.difficulty
 
   def _start_pose(self, random_state, arena):
     del random_state
@@ -226,9 +240,10 @@ def make_world_scene(procedure, level_index, task_name="blind", task_options=Non
   # limit is a little later so that it never ends first.
   time_limit = procedure.time_limit + 1.0
 
-  def make_env(start):
-    return cassie_suite.load(task_name, terrain=procedure.apparatus, difficulty=difficulty,
+  def make_env(start, episode_difficulty):
+    return cassie_suite.load(task_name, terrain=procedure.apparatus,
+                             difficulty=episode_difficulty,
                              command=tuple(procedure.command), time_limit=time_limit,
                              start=start, **(task_options or {}))
 
-  return WorldScene(make_env)
+  return WorldScene(make_env, difficulty)

@@ -13,13 +13,14 @@ CHECKPOINT_NAME = 'checkpoint.npz'
 
 
 def load_controller(path, deterministic=True, blind=None):
-  """Builds the controller at `path` (`agents.controllers.composition.build`).
+  """Builds the controller at `path` (`agents.controllers.specs.build`).
 
   Args:
-    path: a controller directory (its controller.json says how its parts
+    path: a controller spec (agents.controllers.specs, the one resolver):
+      a controller directory (its controller.json says how its parts
       compose), a `.npz` checkpoint written by `agents.train`, a run
-      directory holding `checkpoint.npz`, or 'python:package.module:factory'
-      for an outside controller.
+      directory holding `checkpoint.npz`, 'python:package.module:factory'
+      for an outside controller, or 'scripted:zero' / 'scripted:stand'.
     deterministic: act with the policy's mean action (the default) or sample
       from the Gaussian policy (for a residual controller: its residual).
     blind: for a residual's checkpoint or run directory, where its base is,
@@ -29,8 +30,8 @@ def load_controller(path, deterministic=True, blind=None):
     An `agents.core.Controller`: `reset()` and `act(timestep) -> action`,
     usable in a plain dm_env loop.
   """
-  from agents.controllers import composition  # pylint: disable=g-import-not-at-top
-  return composition.build(path, deterministic=deterministic, blind=blind)
+  from agents.controllers import specs  # pylint: disable=g-import-not-at-top
+  return specs.build(path, deterministic=deterministic, blind=blind)
 
 
 def import_entry(entry, what='an entry point'):

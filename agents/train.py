@@ -44,6 +44,7 @@ import sys
 import typing
 
 import agents
+from agents.controllers import scripted
 from agents.ppo import config as config_lib
 
 # The study's visual controllers are residuals on this shipped blind
@@ -51,11 +52,8 @@ from agents.ppo import config as config_lib
 STUDY_BASE = 'framework_blind'
 # --blind none: no base (a visual policy from scratch).
 NO_BASE = 'none'
-# Where the shipped controllers are: as protocols.trials.controllers.shipped_dir
-# (the same variable; agents does not import protocols).
-CONTROLLERS_VARIABLE = 'CASSIE_SUITE_CONTROLLERS'
-_CHECKOUT_CONTROLLERS = os.path.join(
-    os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'controllers')
+# Where the shipped controllers are (one definition, beside the scripted ones).
+CONTROLLERS_VARIABLE = scripted.CONTROLLERS_VARIABLE
 
 # ---------------------------------------------------------------------------
 # Command line.
@@ -237,8 +235,7 @@ def study_base() -> str:
   """Where the study's base is: the shipped controllers' framework_blind,
   relative to the current directory where it can be (checkpoints record the
   path as given)."""
-  path = os.path.join(os.environ.get(CONTROLLERS_VARIABLE) or _CHECKOUT_CONTROLLERS,
-                      STUDY_BASE)
+  path = os.path.join(scripted.shipped_dir(), STUDY_BASE)
   try:
     return os.path.relpath(path)
   except ValueError:  # another drive

@@ -30,6 +30,7 @@ sys.path.insert(0, _ROOT)
 # are imported here; JAX and the learner come in `_make_agent`.
 # pylint: disable=g-import-not-at-top,wrong-import-position
 import cassie_suite
+from agents import executor
 from agents.training import environment_loop
 from agents.ppo import mirror
 from agents.training import vector_env
@@ -121,7 +122,7 @@ def main():
       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   parser.add_argument('--task', default='blind')
   parser.add_argument('--workers', type=int,
-                      default=vector_env.default_num_workers())
+                      default=executor.default_num_workers())
   parser.add_argument('--envs-per-worker', default='1,4,16',
                       help='comma-separated; the default config has 32 envs')
   parser.add_argument('--steps', type=int, default=300,

@@ -26,7 +26,8 @@ protocols.run` (its own code: which controllers, the arguments), `.analyze`,
 Where a new thing goes: a new obstacle's procedure in trials/procedures.py
 (its arena in cassie_suite/arenas/); a new controller kind in
 agents/controllers/; a new analysis in analysis/ (with an entry point here if
-users call it); a new way to run trials in trials/executor.py.
+users call it); a new way to run trials beside the local processes and Ray
+in agents/executor.py, which trials/executor.py hands its chunks to.
 """
 import os
 

@@ -41,6 +41,33 @@ def test_controller_directories_are_named_and_checksummed_by_what_they_compose(t
   assert controllers.checksum(str(tmp_path / "b")) != refs[0].sha256
 
 
+def test_one_checksum_rule_a_run_directory_is_its_checkpoint(tmp_path):
+  """A training run's directory is what its checkpoint is: the metrics and
+  curves written beside it change nothing; a directory that holds neither a
+  controller.json nor a checkpoint is no controller."""
+  import hashlib  # pylint: disable=import-outside-toplevel
+  run_dir = tmp_path / "run"
+  run_dir.mkdir()
+  (run_dir / "checkpoint.npz").write_bytes(b"weights")
+  (ref,) = controllers.resolve([str(run_dir)])
+  assert ref.name == "run" and ref.sha256 == hashlib.sha256(b"weights").hexdigest()
+  (run_dir / "metrics.csv").write_text("iteration\n1\n")
+  assert controllers.checksum(str(run_dir)) == ref.sha256
+  (ref_file,) = controllers.resolve([str(run_dir / "checkpoint.npz")])
+  assert ref_file.sha256 == ref.sha256 and ref_file.name == "run@checkpoint"
+  (tmp_path / "notes").mkdir()
+  with pytest.raises(ValueError, match="no controller"):
+    controllers.resolve([str(tmp_path / "notes")])
+
+
+def test_agents_builds_every_spec_the_resolver_names():
+  import agents  # pylint: disable=import-outside-toplevel
+  zero = agents.load_controller("scripted:zero")
+  np.testing.assert_array_equal(zero.act(None), np.zeros(10))
+  with pytest.raises(ValueError, match="unknown scripted"):
+    agents.load_controller("scripted:dance")
+
+
 def test_the_shipped_directory_can_be_named_by_an_environment_variable(tmp_path, monkeypatch):
   _toy_controller_dir(tmp_path / "mine")
   monkeypatch.setenv(controllers.CONTROLLERS_VARIABLE, str(tmp_path))

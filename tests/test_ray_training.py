@@ -22,7 +22,8 @@ from rollout_helpers import (QUIET, SHORT, TINY, assert_first_batch_matches,  # 
 @pytest.mark.slow
 def test_the_first_batch_on_ray_is_the_in_process_one(blind_path, ray_instance):
   assert_first_batch_matches(
-      blind_path, lambda spec, seeds: rollout_workers.RayPool(spec, seeds, num_workers=2))
+      blind_path,
+      lambda spec, seeds: rollout_workers.RolloutPool(spec, seeds, num_workers=2, executor_name='ray'))
 
 
 def _train(workdir, samples, blind, executor, resume=False, num_workers=2):

@@ -200,3 +200,32 @@ def test_a_world_trial_is_filmed_as_a_filmstrip_and_a_video(world_results, tmp_p
                               level=1, trial_index=0)[0]["control_steps"])
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(video))
     assert frames == film.video_frame_count(steps, 0.02, 25.0)
+
+
+def test_a_trial_of_a_checkpoint_file_replays_and_a_gone_one_is_named(
+    fake_results, tmp_path, monkeypatch):
+  """A snapshot's rows (the controller a .npz file) replay while the file is
+  there; when it is gone, the error names it."""
+  directory = _copy(fake_results, tmp_path)
+  snapshot = tmp_path / "snapshots" / "262144.npz"
+  snapshot.parent.mkdir()
+  snapshot.write_bytes(b"a snapshot")
+  with open(os.path.join(directory, "manifest.json")) as f:
+    manifest = json.load(f)
+  manifest["controllers"]["scripted:zero"]["source"] = str(snapshot)
+  with open(os.path.join(directory, "manifest.json"), "w") as f:
+    json.dump(manifest, f)
+  built = []
+
+  def load(ref):
+    built.append(ref.source)
+    return controllers.ZeroController()
+
+  monkeypatch.setattr(replay.executor.controllers_lib, "load", load)
+  results = replay.Results(directory)
+  rows = replay.select(results.trials, "gaps", "scripted:zero")
+  assert all(not r.differences for r in replay.replay(results, rows))
+  assert built == [str(snapshot)]  # built once for all six rows
+  snapshot.unlink()
+  with pytest.raises(ValueError, match="262144.npz, which is gone"):
+    list(replay.replay(results, rows))

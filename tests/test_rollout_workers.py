@@ -16,14 +16,14 @@ from rollout_helpers import assert_first_batch_matches, blind_path, in_process_b
 @pytest.mark.slow
 def test_the_first_batch_in_worker_processes_is_the_in_process_one(blind_path):
   assert_first_batch_matches(
-      blind_path, lambda spec, seeds: rollout_workers.ProcessPool(spec, seeds, num_workers=2))
+      blind_path, lambda spec, seeds: rollout_workers.RolloutPool(spec, seeds, num_workers=2))
 
 
 @pytest.mark.slow
 def test_workers_give_the_residual_its_command_offset(blind_path):
   offset = residual.CommandOffset(limit=0.4)
   assert_first_batch_matches(
-      blind_path, lambda spec, seeds: rollout_workers.ProcessPool(spec, seeds, num_workers=2),
+      blind_path, lambda spec, seeds: rollout_workers.RolloutPool(spec, seeds, num_workers=2),
       offset)
   # (Workers that dropped the offset would step their environments
   # differently: the observations would not match the in-process batch.)
@@ -36,7 +36,7 @@ def test_a_worker_that_cannot_start_says_why(blind_path):
   _, _, spec, seeds = in_process_batch(blind_path)
   wrong = spec._replace(blind=(spec.blind[0], '0' * 64))
   with pytest.raises(RuntimeError, match=r'(?s)rollout worker 0 failed.*has sha256'):
-    rollout_workers.ProcessPool(wrong, seeds, num_workers=1)
+    rollout_workers.RolloutPool(wrong, seeds, num_workers=1)
 
 
 def _train_point_mass(workdir, num_workers):

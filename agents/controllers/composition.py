@@ -28,8 +28,8 @@ which `write_spec` fills in and `build` checks):
       reset() and act(timestep).
 
 `build` also takes a checkpoint file or a training run's directory (a bare
-network, or a residual on the base its metadata records), and
-`python:package.module:factory` for an outside controller with no directory.
+network, or a residual on the base its metadata records). Specs of every
+kind (python:, scripted: too) are agents.controllers.specs'.
 A controller's checksum (`checksum`) covers controller.json and the files
 its composition names, not the rest of the directory (an evaluation report
 beside them can be rewritten without changing what the controller is).
@@ -58,7 +58,6 @@ from agents.controllers import standing
 from agents.controllers import turning
 
 SPEC_NAME = 'controller.json'
-PYTHON_PREFIX = 'python:'
 KINDS = ('network', 'imported', 'stand_walk', 'turn_walk', 'heading_hold', 'residual',
          'python')
 # The parts of each kind that are themselves nodes.
@@ -250,7 +249,8 @@ def imported_policy(directory: str, node: dict) -> controller_lib.Policy:
                                source.config, metadata, path)
 
 
-def _python_controller(entry: str, args: Optional[dict] = None):
+def python_controller(entry: str, args: Optional[dict] = None):
+  """factory(**args) for an outside controller's `package.module:factory`."""
   factory = agents.import_entry(entry, 'an outside controller')
   controller = factory(**(args or {}))
   for method in ('reset', 'act'):
@@ -289,7 +289,7 @@ def _build_node(node, directory, deterministic, seed):
     else:
       base_controller = build_child(base)
     return _residual(path, base_controller, deterministic, seed)
-  return _python_controller(node['entry'], node.get('args'))
+  return python_controller(node['entry'], node.get('args'))
 
 
 def _residual_base(residual_path, base_path, deterministic, seed):
@@ -316,8 +316,8 @@ def build(path: str, deterministic: bool = True, seed: int = 0,
   """The controller at `path` (see the module docstring for what it may be).
 
   Args:
-    path: a controller directory, a checkpoint file, a run directory, or
-      'python:package.module:factory'.
+    path: a controller directory, a checkpoint file or a run directory (a
+      spec of any kind: agents.controllers.specs.build).
     deterministic: act with the mean action (a residual: its residual's).
     seed: the sampling seed when not deterministic.
     blind: for a run directory or checkpoint of a residual, where its base
@@ -327,8 +327,6 @@ def build(path: str, deterministic: bool = True, seed: int = 0,
     CheckpointError: naming the file that is missing, changed or unusable.
     ValueError: an outside controller that cannot be imported or built.
   """
-  if path.startswith(PYTHON_PREFIX):
-    return _python_controller(path[len(PYTHON_PREFIX):])
   if os.path.isdir(path) and os.path.isfile(spec_path(path)):
     check_bases(path)  # before any part is read: a cycle would recurse for ever
     spec = read_spec(path)

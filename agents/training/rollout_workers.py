@@ -6,9 +6,9 @@ copy of the acting step, and collects a whole rollout of its block per
 iteration: the learner's variables go out once per iteration and one
 rollout piece comes back, instead of a round trip per control step. The
 learner stays in the driver, one jitted update on the pieces put side by
-side (`WorkerLoop`). The workers are local processes (`ProcessPool`, the
-local executor of `agents.train`) or Ray actors (`RayPool`, `--executor
-ray`, on one machine or a cluster: docs/cluster.md).
+side (`WorkerLoop`). The workers run on agents.executor (`RolloutPool`):
+local processes (the local executor of `agents.train`) or Ray actors
+(`--executor ray`, on one machine or a cluster: docs/cluster.md).
 
 Every worker draws its rows of the whole batch's exploration noise
 (`acting.EnvRows`), so a batch collected in blocks is the batch one actor
@@ -26,8 +26,9 @@ from typing import Any, Callable, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from agents.training import environment_loop
+from agents import executor
 from agents import ray_runtime
+from agents.training import environment_loop
 from agents.training import vector_env
 
 
@@ -67,8 +68,8 @@ class _PushedVariables:
 
 
 class RolloutWorker:
-  """One block of environments and an actor acting in them (in a process
-  of `ProcessPool`, or as a Ray actor of `RayPool`)."""
+  """One block of environments and an actor acting in them (a worker of
+  `RolloutPool`: a local process or a Ray actor)."""
 
   def __init__(self, spec: WorkerSpec, rows, seeds, directory: str):
     ray_runtime.single_thread_environment()
@@ -137,76 +138,30 @@ def concatenate(pieces):
   return type(first)(chunk_states=states, **fields)
 
 
-def _serve(connection, spec, rows, seeds, directory):
-  """A worker process: one RolloutWorker answering the driver's commands."""
-  try:
-    worker = RolloutWorker(spec, rows, seeds, directory)
-    connection.send(('ok', None))
-    while True:
-      command, payload = connection.recv()
-      if command == 'collect':
-        connection.send(('ok', worker.collect(*payload)))
-      elif command == 'close':
-        worker.close()
-        connection.send(('ok', None))
-        return
-      else:
-        raise ValueError(f'unknown command {command!r}')
-  except (KeyboardInterrupt, EOFError):
-    return
-  except Exception:  # pylint: disable=broad-except
-    import traceback  # pylint: disable=import-outside-toplevel
-    try:
-      connection.send(('error', traceback.format_exc()))
-    except (BrokenPipeError, EOFError):
-      pass
+class RolloutPool:
+  """Rollout workers on agents.executor: local processes (`executor` 'local')
+  or Ray actors ('ray', on a local Ray or the cluster at `address`)."""
 
-
-class ProcessPool:
-  """Rollout workers as processes on this machine, talking through pipes."""
-
-  def __init__(self, spec: WorkerSpec, seeds: Sequence[int], num_workers: Optional[int] = None):
-    self.blocks = vector_env.blocks(len(seeds), num_workers or vector_env.default_num_workers())
+  def __init__(self, spec: WorkerSpec, seeds: Sequence[int], num_workers: Optional[int] = None,
+               executor_name: str = 'local', address: Optional[str] = None):
+    count = num_workers or executor.default_num_workers()
+    if executor_name == 'ray':
+      ray_runtime.connect(address, num_cpus=num_workers if address is None else None)
+      count = num_workers or ray_runtime.cluster_cpus()
+    self.blocks = vector_env.blocks(len(seeds), count)
     directory = os.getcwd()
-    self._workers = vector_env.WorkerProcesses(
-        _serve, [(spec, (a, b, len(seeds)), list(seeds[a:b]), directory) for a, b in self.blocks],
-        'rollout worker')
-    self._workers.receive_all()
+    self._workers = executor.start(
+        RolloutWorker,
+        [(spec, (a, b, len(seeds)), list(seeds[a:b]), directory) for a, b in self.blocks],
+        'rollout worker', executor_name, address)
 
   def collect(self, variables, seeds_per_block):
-    self._workers.send_all([('collect', (variables, seeds)) for seeds in seeds_per_block])
-    return self._workers.receive_all()
+    """Every block's (Rollout, Collection); the variables go to each worker once."""
+    return self._workers.call_all('collect', [(seeds,) for seeds in seeds_per_block],
+                                  shared=(variables,))
 
   def close(self):
     self._workers.close()
-
-
-class RayPool:
-  """Rollout workers as Ray actors (one CPU each), on a local Ray or a cluster."""
-
-  def __init__(self, spec: WorkerSpec, seeds: Sequence[int], num_workers: Optional[int] = None,
-               address: Optional[str] = None):
-    ray = ray_runtime.connect(address, num_cpus=num_workers if address is None else None)
-    self._ray = ray
-    self.blocks = vector_env.blocks(len(seeds), num_workers or ray_runtime.cluster_cpus())
-    worker_class = ray.remote(num_cpus=1, max_restarts=0)(RolloutWorker)
-    directory = os.getcwd()
-    self._workers = [worker_class.remote(spec, (a, b, len(seeds)), list(seeds[a:b]), directory)
-                     for a, b in self.blocks]
-
-  def collect(self, variables, seeds_per_block):
-    shared = self._ray.put(variables)  # once, for every worker
-    refs = [worker.collect.remote(shared, seeds)
-            for worker, seeds in zip(self._workers, seeds_per_block)]
-    try:
-      return self._ray.get(refs)
-    except self._ray.exceptions.RayError as error:
-      raise RuntimeError(f'a rollout worker failed: {error}') from None
-
-  def close(self):
-    for worker in self._workers:
-      self._ray.kill(worker)
-    self._workers = []
 
 
 class WorkerLoop:
@@ -216,7 +171,7 @@ class WorkerLoop:
   contract for an agent: it collects one rollout of `num_steps` (the
   config's rollout length) in every environment, runs the learner on it
   (the agent's `last_metrics`) and returns the same summary row. `pool` is
-  a `ProcessPool` or a `RayPool`; the loop closes it.
+  a `RolloutPool`; the loop closes it.
   """
 
   def __init__(self, agent, pool, rollout_length: int):

@@ -513,9 +513,7 @@ def _collection(run, factory, num_workers, executor, address, bar):
         mirror_maps=run.mirror_maps if run.agent.learner.uses_mirror else None,
         blind=(run.frozen.path, run.frozen.sha256) if run.frozen else None,
         command_offset=run.offset_record)
-    pool = (rollout_workers.RayPool(spec, first_seeds, num_workers, address)
-            if executor == 'ray' else
-            rollout_workers.ProcessPool(spec, first_seeds, num_workers))
+    pool = rollout_workers.RolloutPool(spec, first_seeds, num_workers, executor, address)
     loop = rollout_workers.WorkerLoop(run.agent, pool, config.rollout_length)
     return loop, loop
   # All environments and the actor in this process, stepped together.

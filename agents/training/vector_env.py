@@ -8,24 +8,21 @@ FIRST with reward 0 and discount 1. That one wasted slot per episode is what
 lets the policy evaluate the critic on a time limit's final observation with
 the episode's own LSTM state, for the truncation bootstrap.
 
-Worker processes are started with 'spawn' (forking a process that runs JAX
-is unsafe) and talk to the learner through pipes; this module imports no JAX
-so workers stay light. Every environment is re-seeded at every `reset`, from
+Worker processes are agents.executor's (spawned, one pipe each, stepped in
+lockstep); this module imports no JAX so workers stay light. Every environment is re-seeded at every `reset`, from
 one run seed (`environment_seeds`), which makes each iteration of training a
 pure function of (seed, iteration).
 """
 
 import abc
-import multiprocessing
-import os
-import traceback
 from typing import Callable, Optional, Sequence
 
 import dm_env
 import numpy as np
 
-from agents.training import episode_statistics
+from agents import executor
 from agents.controllers import observations
+from agents.training import episode_statistics
 
 EnvironmentFactory = Callable[..., dm_env.Environment]
 
@@ -35,14 +32,6 @@ def environment_seeds(run_seed: int, iteration: int,
   """Independent 31-bit seeds for every environment of one iteration."""
   sequence = np.random.SeedSequence([int(run_seed), int(iteration)])
   return [int(s) & 0x7FFFFFFF for s in sequence.generate_state(num_envs)]
-
-
-def default_num_workers() -> int:
-  """One worker per core this process may use."""
-  try:
-    return len(os.sched_getaffinity(0))
-  except AttributeError:  # Not Linux.
-    return os.cpu_count() or 1
 
 
 class BatchedEnvironment(abc.ABC):
@@ -139,6 +128,10 @@ class InProcessEnvironments(BatchedEnvironment):
     statistics, self._statistics = self._statistics, episode_statistics.EpisodeStatistics()
     return statistics
 
+  def sizes(self):
+    """(observation size, action size): what a worker's driver asks first."""
+    return self.observation_size, self.action_size
+
   def reset(self, seeds):
     return _as_timestep(self.reset_arrays(seeds))
 
@@ -153,102 +146,11 @@ class InProcessEnvironments(BatchedEnvironment):
     self._envs = []
 
 
-def _worker(connection, factory, seeds):
-  """Worker process: owns some environments and answers commands."""
-  os.environ.setdefault('OMP_NUM_THREADS', '1')
-  try:
-    envs = InProcessEnvironments(factory, seeds)
-    connection.send(('ok', (envs.observation_size, envs.action_size)))
-    while True:
-      command, payload = connection.recv()
-      if command == 'step':
-        connection.send(('ok', envs.step_arrays(payload)))
-      elif command == 'reset':
-        connection.send(('ok', envs.reset_arrays(payload)))
-      elif command == 'statistics':
-        connection.send(('ok', envs.pop_statistics()))
-      elif command == 'close':
-        envs.close()
-        connection.send(('ok', None))
-        return
-      else:
-        raise ValueError(f'unknown command {command!r}')
-  except (KeyboardInterrupt, EOFError):
-    return
-  except Exception:  # pylint: disable=broad-except
-    # Everything goes back to the learner, which raises it with context.
-    try:
-      connection.send(('error', traceback.format_exc()))
-    except (BrokenPipeError, EOFError):
-      pass
-
-
 def blocks(num_envs: int, num_workers: int) -> list[tuple[int, int]]:
   """Contiguous (start, stop) blocks of a batch, one per worker, none empty."""
   num_workers = max(1, min(num_workers, num_envs))
   bounds = np.linspace(0, num_envs, num_workers + 1).round().astype(int)
   return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
-
-
-class WorkerProcesses:
-  """Spawned worker processes, one pipe each, answering ('ok'|'error', x).
-
-  `target(connection, *args)` runs in each (spawned: forking a process that
-  runs JAX is unsafe), answers once when it is ready and then once per
-  command, and returns on ('close', None). A worker that dies or fails is
-  named (`name` and its index) in the RuntimeError, and all are closed.
-  """
-
-  def __init__(self, target: Callable, args_per_worker: Sequence[tuple], name: str):
-    self._name = name
-    context = multiprocessing.get_context('spawn')
-    self._connections, self._processes = [], []
-    for args in args_per_worker:
-      parent, child = context.Pipe()
-      process = context.Process(target=target, args=(child,) + tuple(args), daemon=True)
-      process.start()
-      child.close()
-      self._connections.append(parent)
-      self._processes.append(process)
-
-  def send_all(self, messages) -> None:
-    """One (command, payload) per worker, all sent before any answer is read."""
-    for connection, message in zip(self._connections, messages):
-      connection.send(message)
-
-  def receive_all(self) -> list:
-    results = []
-    for index, connection in enumerate(self._connections):
-      try:
-        status, payload = connection.recv()
-      except EOFError as error:
-        code = self._processes[index].exitcode
-        self.close()
-        raise RuntimeError(f'{self._name} {index} died (exit code {code})') from error
-      if status == 'error':
-        self.close()
-        raise RuntimeError(f'{self._name} {index} failed:\n{payload}')
-      results.append(payload)
-    return results
-
-  def close(self) -> None:
-    for connection in self._connections:
-      try:
-        connection.send(('close', None))
-      except (BrokenPipeError, OSError):
-        pass
-    for connection, process in zip(self._connections, self._processes):
-      try:
-        if connection.poll(5):
-          connection.recv()
-      except (EOFError, OSError):
-        pass
-      process.join(timeout=5)
-      if process.is_alive():
-        process.terminate()
-        process.join(timeout=5)
-      connection.close()
-    self._connections, self._processes = [], []
 
 
 class ParallelEnvironments(BatchedEnvironment):
@@ -262,12 +164,12 @@ class ParallelEnvironments(BatchedEnvironment):
   def __init__(self, factory: EnvironmentFactory, seeds: Sequence[int],
                num_workers: Optional[int] = None):
     self.num_envs = len(seeds)
-    self._blocks = blocks(self.num_envs, num_workers or default_num_workers())
-    self._workers = WorkerProcesses(
-        _worker, [(factory, list(seeds[a:b])) for a, b in self._blocks],
+    self._blocks = blocks(self.num_envs, num_workers or executor.default_num_workers())
+    self._workers = executor.Processes(
+        InProcessEnvironments, [(factory, list(seeds[a:b])) for a, b in self._blocks],
         'environment worker')
-    specs = self._workers.receive_all()
-    self.observation_size, self.action_size = specs[0]
+    self.observation_size, self.action_size = self._workers.call_all(
+        'sizes', [()] * len(self._blocks))[0]
 
   def _concatenate(self, results):
     return tuple(np.concatenate(parts) for parts in zip(*results))
@@ -275,18 +177,17 @@ class ParallelEnvironments(BatchedEnvironment):
   def reset(self, seeds):
     if len(seeds) != self.num_envs:
       raise ValueError(f'{len(seeds)} seeds for {self.num_envs} environments')
-    self._workers.send_all([('reset', list(seeds[a:b])) for a, b in self._blocks])
-    return _as_timestep(self._concatenate(self._workers.receive_all()))
+    return _as_timestep(self._concatenate(self._workers.call_all(
+        'reset_arrays', [(list(seeds[a:b]),) for a, b in self._blocks])))
 
   def step(self, actions):
     actions = np.asarray(actions)  # As given: in-process and workers agree.
-    self._workers.send_all([('step', actions[a:b]) for a, b in self._blocks])
-    return _as_timestep(self._concatenate(self._workers.receive_all()))
+    return _as_timestep(self._concatenate(self._workers.call_all(
+        'step_arrays', [(actions[a:b],) for a, b in self._blocks])))
 
   def pop_statistics(self):
-    self._workers.send_all([('statistics', None)] * len(self._blocks))
     merged = episode_statistics.EpisodeStatistics()
-    for statistics in self._workers.receive_all():
+    for statistics in self._workers.call_all('pop_statistics', [()] * len(self._blocks)):
       merged.merge(statistics)
     return merged
 

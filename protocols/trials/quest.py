@@ -72,7 +72,7 @@ import numpy as np
 
 from protocols.trials import procedures, tables
 from protocols.analysis import psychometric
-from protocols.trials import executor, sweep
+from protocols.trials import sweep
 
 SUFFIX = "_quest"
 GRID_LEVELS = 101
@@ -372,36 +372,8 @@ def run(procedure_list, controller_refs, out, workers=1, backend=sweep.DEFAULT_B
   for p in procedure_list:
     if not isinstance(p, QuestProcedure):
       raise ValueError(f"{p.name} is not a QUEST+ procedure (quest.procedure makes one)")
-  with sweep.results_directory(out):
-    return _run_holding(procedure_list, controller_refs, out, backend, progress, argv)
-
-
-def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
-  results = tables.Results(out)
-  completed = results.open()
-  # As protocols.run: refused now, written as controllers produce rows.
-  recorder = sweep.open_manifest(out, procedure_list, controller_refs, backend, argv,
-                                 completed)
-  refs = {ref.name: ref for ref in controller_refs}
-  quests = restore_all(procedure_list, controller_refs, out)
-  bar = sweep.Progress(sum(max(q.budget, len(q.history)) for _, _, q in quests),
-                       sum(len(q.history) for _, _, q in quests), enabled=progress)
-  worker = None
-  try:
-    for p, name, quest in quests:
-      while not quest.finished:
-        trial = quest.next_trial
-        if worker is None:  # only when a trial is due: a finished run imports nothing
-          worker = executor.Worker(backend)  # pylint: disable=protected-access
-        chunk = executor.Chunk(p, refs[name], trial.level_index, (trial.trial_index,))
-        (result,) = worker.run(chunk)
-        recorder.record(result.controller)
-        results.record(result)
-        quest.record(result.ending.outcome == "success")
-        bar.advance()
-  finally:
-    bar.close()
-  return sweep.read_rows(results.trials.path, procedure_list, controller_refs)
+  return sweep.run_adaptive(procedure_list, controller_refs, out, backend, progress, argv,
+                            restore_all)
 
 
 def _interval(threshold):

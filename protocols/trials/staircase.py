@@ -48,7 +48,7 @@ import numpy as np
 
 from protocols.trials import procedures, tables
 from protocols.analysis import psychometric
-from protocols.trials import executor, sweep
+from protocols.trials import sweep
 
 SUFFIX = "_staircase"
 GRID_LEVELS = 101
@@ -291,41 +291,8 @@ def run(procedure_list, controller_refs, out, workers=1, backend=sweep.DEFAULT_B
   for p in procedure_list:
     if not isinstance(p, StaircaseProcedure):
       raise ValueError(f"{p.name} is not a staircase procedure (staircase.procedure makes one)")
-  with sweep.results_directory(out):
-    return _run_holding(procedure_list, controller_refs, out, backend, progress, argv)
-
-
-def _run_holding(procedure_list, controller_refs, out, backend, progress, argv):
-  results = tables.Results(out)
-  completed = results.open()
-  # As protocols.run: refused now, written as controllers produce rows.
-  recorder = sweep.open_manifest(out, procedure_list, controller_refs, backend, argv,
-                                 completed)
-  refs = {ref.name: ref for ref in controller_refs}
-  staircases = restore_all(procedure_list, controller_refs, out)
-  # The bar counts the whole budget of each unfinished staircase; one that
-  # decides earlier gives its unused trials back.
-  planned = lambda s: len(s.history) if s.finished else max(s.budget, len(s.history))
-  bar = sweep.Progress(sum(planned(s) for _, _, s in staircases),
-                       sum(len(s.history) for _, _, s in staircases), enabled=progress)
-  worker = None
-  try:
-    for p, name, staircase in staircases:
-      expected = planned(staircase)
-      while not staircase.finished:
-        trial = staircase.next_trial
-        if worker is None:  # only when a trial is due: a finished run imports nothing
-          worker = executor.Worker(backend)  # pylint: disable=protected-access
-        chunk = executor.Chunk(p, refs[name], trial.level_index, (trial.trial_index,))
-        (result,) = worker.run(chunk)
-        recorder.record(result.controller)
-        results.record(result)
-        staircase.record(result.ending.outcome == "success")
-        bar.advance()
-      bar.total -= expected - len(staircase.history)
-  finally:
-    bar.close()
-  return sweep.read_rows(results.trials.path, procedure_list, controller_refs)
+  return sweep.run_adaptive(procedure_list, controller_refs, out, backend, progress, argv,
+                            restore_all)
 
 
 def summary(procedure_list, controller_refs, out):

@@ -207,6 +207,49 @@ def open_manifest(out, procedure_list, controller_refs, backend, argv, completed
   return manifest_lib.Recorder(os.path.join(out, "manifest.json"), new, with_rows)
 
 
+def run_adaptive(procedure_list, controller_refs, out, backend, progress, argv, restore_all):
+  """Runs or resumes adaptive procedures (staircase, QUEST+) and returns their
+  rows, as `run` does. Each (procedure, controller)'s next trial depends on
+  the answers so far, so the trials run one at a time, in this process.
+
+  restore_all(procedure_list, controller_refs, out) -> [(procedure, name,
+  adaptive)]: each adaptive rebuilt from the rows already written, with
+  `finished`, `next_trial` (level_index, trial_index), `record(success)`,
+  `history` and `budget`.
+  """
+  with results_directory(out):
+    results = tables.Results(out)
+    completed = results.open()
+    # As protocols.run: refused now, written as controllers produce rows.
+    recorder = open_manifest(out, procedure_list, controller_refs, backend, argv, completed)
+    refs = {ref.name: ref for ref in controller_refs}
+    adaptives = restore_all(procedure_list, controller_refs, out)
+    # The bar counts the whole budget of each unfinished procedure; one that
+    # decides earlier gives its unused trials back.
+    planned = lambda a: len(a.history) if a.finished else max(a.budget, len(a.history))
+    bar = Progress(sum(planned(a) for _, _, a in adaptives),
+                   sum(len(a.history) for _, _, a in adaptives), enabled=progress)
+    worker = None
+    try:
+      for procedure, name, adaptive in adaptives:
+        expected = planned(adaptive)
+        while not adaptive.finished:
+          trial = adaptive.next_trial
+          if worker is None:  # only when a trial is due: a finished run imports nothing
+            worker = executor_lib.Worker(backend)
+          chunk = executor_lib.Chunk(procedure, refs[name], trial.level_index,
+                                     (trial.trial_index,))
+          result = worker.run_one(chunk)
+          recorder.record(result.controller)
+          results.record(result)
+          adaptive.record(result.ending.outcome == "success")
+          bar.advance()
+        bar.total -= expected - len(adaptive.history)
+    finally:
+      bar.close()
+  return read_rows(results.trials.path, procedure_list, controller_refs)
+
+
 def read_rows(path, procedure_list, controller_refs):
   """The trials.csv rows (tables.read_trials) of these procedures and
   controllers; none if the table is not there (no trial has run)."""

@@ -249,8 +249,8 @@ def check(replayed, results):
 
 
 def replay(results, rows, backend=None, film=None):
-  """Runs each recorded trial row again, as protocols.run ran it (one scene
-  per level and controller interface); yields a Replayed per row.
+  """Runs each recorded trial row again, as protocols.run ran it (scenes kept
+  as its workers keep them); yields a Replayed per row.
 
   Args:
     results: a Results.
@@ -259,30 +259,20 @@ def replay(results, rows, backend=None, film=None):
     film: a Film to record each trial with, or None (the check only);
       with several rows, each trial's paths name it (Film.for_trial).
   """
-  controllers, scene_key, scene = {}, None, None
+  workers = {}  # backend -> executor.Worker: scenes kept as protocols.run keeps them
   for row in rows:
     num_levels, level = int(row["levels"]), int(row["level_index"])
     procedure = results.procedure(row["procedure"], num_levels)
-    name = row["controller"]
-    if name not in controllers:
-      ref = results.controller(name)
-      if ref.source.startswith(controllers_lib.SCRIPTED_PREFIX) or \
-          ref.source.startswith(controllers_lib.PYTHON_PREFIX) or os.path.isdir(ref.source):
-        controllers[name] = (ref, controllers_lib.load(ref))
-      else:
-        raise ValueError(f"controller {name!r} came from {ref.source}, which is gone")
-    ref, controller = controllers[name]
-    task = controllers_lib.task_name(controller)
-    options = controllers_lib.task_options(controller)
-    chosen = backend or results.backend(procedure.name, num_levels, name)
-    key = (chosen, manifest_lib.procedure_key(procedure), level, task,
-           json.dumps(options, sort_keys=True))
-    if key != scene_key:
-      scene = None  # free the old model before compiling the next
-      # Options only when there are some, as protocols.run passes them.
-      make_scene = executor.scene_factory(chosen)
-      scene = make_scene(procedure, level, task, *([options] if options else []))
-      scene_key = key
+    ref = results.controller(row["controller"])
+    if not (ref.source.startswith((controllers_lib.SCRIPTED_PREFIX,
+                                   controllers_lib.PYTHON_PREFIX))
+            or os.path.exists(ref.source)):
+      raise ValueError(f"controller {ref.name!r} came from {ref.source}, which is gone")
+    chosen = backend or results.backend(procedure.name, num_levels, ref.name)
+    if chosen not in workers:
+      workers[chosen] = executor.Worker(chosen)
+    controller = workers[chosen].controller(ref)
+    scene = workers[chosen].scene(procedure, level, controller)
     spec = procedure.trial(level, int(row["trial_index"]))
     if film is None:
       result = trial.run_trial(scene, controller, spec, procedure, ref.name)

@@ -1,0 +1,66 @@
+"""agents.executor: lockstep and streamed calls on local worker processes."""
+import os
+
+import pytest
+
+from agents import executor
+import executor_toys
+
+
+@pytest.fixture(scope="module")
+def workers():
+  pool = executor.Processes(executor_toys.Recorder, [("a",), ("b",)], "toy worker",
+                            refuse=(ValueError,))
+  yield pool
+  pool.close()
+
+
+def test_call_all_gives_each_worker_its_payload_and_answers_in_order(workers):
+  answers = workers.call_all("echo", [(1,), (2,)], shared=("s",))
+  assert [(tag, args) for tag, args, _ in answers] == [("a", ("s", 1)), ("b", ("s", 2))]
+  pids = workers.call_all("pid", [(), ()])
+  assert len(set(pids)) == 2 and os.getpid() not in pids
+  with pytest.raises(ValueError, match="2 workers"):
+    workers.call_all("echo", [(1,)])
+
+
+def test_stream_runs_each_group_on_one_worker_in_order():
+  with executor.Processes(executor_toys.Recorder, [("a",), ("b",)], "toy worker") as pool:
+    groups = [[("g0", i) for i in range(3)], [("g1", i) for i in range(2)], [("g2", 0)]]
+    answers = list(pool.stream("echo", groups))
+  assert sorted(args for _, args, _ in answers) == sorted(p for g in groups for p in g)
+  for group in groups:
+    mine = [(tag, count) for tag, args, count in answers if args[0] == group[0][0]]
+    assert len({tag for tag, _ in mine}) == 1  # one worker ran the whole group
+    counts = [count for _, count in mine]
+    assert counts == sorted(counts) and len(counts) == len(group)  # in order
+
+
+def test_a_refusal_is_a_value_error_with_the_workers_message():
+  pool = executor.Processes(executor_toys.Recorder, [("a",)], "toy worker", refuse=(ValueError,))
+  with pytest.raises(ValueError, match="^no such controller$"):
+    pool.call_all("refuse", [("no such controller",)])
+  with pytest.raises(ValueError, match="worker b cannot start"):
+    executor.Processes(executor_toys.Recorder, [("b", True)], "toy worker", refuse=(ValueError,))
+
+
+def test_any_other_error_names_the_worker_and_carries_its_traceback():
+  pool = executor.Processes(executor_toys.Recorder, [("a",), ("b",)], "toy worker")
+  with pytest.raises(RuntimeError, match=r"(?s)toy worker 0 failed:.*ZeroDivisionError"):
+    pool.call_all("explode", [(), ()])
+  # Without `refuse`, even a ValueError is the worker's failure, not bad input.
+  pool = executor.Processes(executor_toys.Recorder, [("a",)], "toy worker")
+  with pytest.raises(RuntimeError, match=r"(?s)toy worker 0 failed:.*ValueError: why"):
+    pool.call_all("refuse", [("why",)])
+
+
+def test_a_dead_worker_is_named_with_its_exit_code():
+  pool = executor.Processes(executor_toys.Recorder, [("a",), ("b",)], "toy worker")
+  with pytest.raises(RuntimeError, match=r"toy worker \d died \(exit code 7\)"):
+    list(pool.stream("die", [[()], [()]]))
+  assert len(pool) == 0  # closed
+
+
+def test_start_refuses_an_unknown_executor():
+  with pytest.raises(ValueError, match="local"):
+    executor.start(executor_toys.Recorder, [("a",)], "toy worker", executor="mpi")

@@ -39,8 +39,8 @@ setup(
     extras_require={
         # The Ray executors' and the Gymnasium wrapper's tests run in CI, so
         # the test install has Ray, shimmy and Gymnasium, and questplus
-        # (tests/test_quest.py).
-        "test": ["pytest>=9.0,<10"] + RAY + GYM + QUEST,
+        # (tests/test_quest.py); pytest-xdist runs the test files on every core.
+        "test": ["pytest>=9.0,<10", "pytest-xdist>=3.5,<4"] + RAY + GYM + QUEST,
         # `--executor ray` of protocols.run and agents.train (docs/cluster.md).
         "ray": RAY,
         # Every task as a Gymnasium environment through shimmy's

@@ -62,4 +62,5 @@ def test_the_readme_and_ci_install_through_the_constraints():
   # CI runs the README's test command as written, then the integration tier.
   test_command = installs[1].split('&& pip install', 1)[1]
   assert 'pip install ' + test_command.strip() in ci
-  assert '-m "not slow"' in test_command and 'python -m pytest -q -m slow tests' in ci
+  assert '-m "not slow"' in test_command
+  assert 'python -m pytest -q -n auto --dist loadfile -m slow tests' in ci

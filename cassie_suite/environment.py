@@ -69,6 +69,15 @@ class Environment(composer.Environment):
       if getattr(self._hooks, "_" + hook).entity_hooks or type(task).__dict__.get(hook):
         raise ValueError(f"{type(task).__name__} uses {hook} hooks; the fast step cannot run them.")
 
+  def curriculum_state(self):
+    """The task's difficulty curriculum as a resumed run needs it, or None."""
+    state = getattr(self._task, "curriculum_state", None)
+    return state() if callable(state) else None
+
+  def restore_curriculum(self, state):
+    if state is not None:
+      self._task.restore_curriculum(state)
+
   def _make_observation_updater(self):
     return ControlStepObservations(self._task.observables)
 

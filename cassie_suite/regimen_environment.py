@@ -107,6 +107,21 @@ class RegimenEnvironment(dm_env.Environment):
   def discount_spec(self):
     return self._current.discount_spec()
 
+  def curriculum_state(self):
+    """{terrain: its environment's curriculum state} of the terrains built
+    so far that have a curriculum; None if none has."""
+    states = {t: env.curriculum_state() for t, env in self._envs.items()}
+    states = {t: state for t, state in states.items() if state is not None}
+    return states or None
+
+  def restore_curriculum(self, state):
+    """Puts back a `curriculum_state`, building the terrains it names."""
+    for terrain, own in (state or {}).items():
+      if terrain not in self._seeds:
+        raise ValueError(f"a curriculum state for {terrain!r}, which {self._regimen.name} "
+                         f"does not hold")
+      self._terrain_env(terrain).restore_curriculum(own)
+
   def close(self):
     for env in self._envs.values():
       env.close()

@@ -115,10 +115,10 @@ def test_missing_and_foreign_files(tmp_path):
     checkpoint.load(pickled)
 
 
-def run(workdir, samples, resume):
+def run(workdir, samples, resume, env=toy_envs.PointMass):
   config = toy_envs.tiny_config(num_envs=2, rollout_length=32,
                                 sequence_length=16)
-  return trainer.train(toy_envs.PointMass, 'point_mass', config, str(workdir),
+  return trainer.train(env, 'point_mass', config, str(workdir),
                      samples, seed=3, resume=resume, num_workers=0,
                      checkpoint_interval_seconds=0.0, eval_episodes=0,
                      show_progress=False, log=lambda _: None)
@@ -143,6 +143,25 @@ def test_resumed_run_matches_uninterrupted_run(tmp_path):
   for a, b in zip(rows_a, rows_b):
     for key in ('episode_return', 'policy_loss', 'value_loss', 'approx_kl'):
       assert a[key] == b[key], key
+
+
+@pytest.mark.slow
+def test_a_resumed_run_carries_its_environments_curricula_on(tmp_path):
+  """Environments with a curriculum (toy_envs.CurriculumPointMass): the
+  checkpoint records each one's state, and a resumed run puts it back, so
+  it ends where the uninterrupted run ends, parameters and levels alike."""
+  env = toy_envs.CurriculumPointMass
+  run(tmp_path / 'straight', 3 * 64, resume=False, env=env)
+  run(tmp_path / 'resumed', 1 * 64, resume=False, env=env)
+  _, first = checkpoint.load(str(tmp_path / 'resumed' / 'checkpoint.npz'))
+  assert len(first['curricula']) == 2 and first['curricula'][0]['pending'] is not None
+  run(tmp_path / 'resumed', 3 * 64, resume=True, env=env)
+  straight, meta_a = checkpoint.load(str(tmp_path / 'straight' / 'checkpoint.npz'))
+  resumed, meta_b = checkpoint.load(str(tmp_path / 'resumed' / 'checkpoint.npz'))
+  assert meta_a['curricula'] == meta_b['curricula']
+  assert any(state['level'] > 0 for state in meta_a['curricula'])
+  for key in straight:
+    np.testing.assert_array_equal(straight[key], resumed[key], err_msg=key)
 
 
 @pytest.mark.slow

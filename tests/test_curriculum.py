@@ -82,3 +82,84 @@ def test_an_episode_ends_as_a_truncation_the_set_time_after_crossing():
   assert len(steps) == 6 and task.end_reason == "crossed" and ts.discount == 1.0
   with pytest.raises(ValueError, match="end_after_crossing"):
     cassie_suite.load("visual_single_gaps", end_after_crossing=-1)
+
+
+def _curriculum_batch():
+  import functools  # pylint: disable=import-outside-toplevel
+  from agents.training import vector_env  # pylint: disable=import-outside-toplevel
+  factory = functools.partial(cassie_suite.load, "visual_single_slopes", terrain="slope",
+                              difficulty={"start": 0.5, "step": 0.1, "jitter": 0.0})
+  return vector_env.InProcessEnvironments(factory, [0, 1])
+
+
+def _iteration(envs, seeds, steps):
+  """One training iteration's worth: reseed and reset, then zero offsets (a
+  fall in ~1 s); the difficulty of every episode begun, per environment."""
+  drawn = [[] for _ in seeds]
+  envs.reset_arrays(seeds)
+  for i, env in enumerate(envs._envs):  # pylint: disable=protected-access
+    drawn[i].append(env.task.difficulty)
+  for _ in range(steps):
+    step_type = envs.step_arrays(np.zeros((2, 12)))[0]
+    for i, env in enumerate(envs._envs):  # pylint: disable=protected-access
+      if step_type[i] == 0:  # FIRST: a new episode began
+        drawn[i].append(env.task.difficulty)
+  return drawn
+
+
+def test_a_resumed_batch_carries_its_curricula_on_exactly():
+  """Levels and the outcome of the episode cut by the iteration's end, as a
+  checkpoint records them, make the next iteration the one an uninterrupted
+  run collects; without them it starts over at the start level."""
+  running = _curriculum_batch()
+  _iteration(running, [11, 12], 70)  # a fall, then an episode under way
+  states = running.curriculum_states()
+  assert all(s["level"] < 0.5 and s["pending"] == [False, False] for s in states)
+  going_on = _iteration(running, [13, 14], 120)
+  resumed = _curriculum_batch()
+  resumed.restore_curricula(states)
+  assert _iteration(resumed, [13, 14], 120) == going_on
+  assert resumed.curriculum_states() == running.curriculum_states()
+  fresh = _curriculum_batch()
+  assert _iteration(fresh, [13, 14], 120) != going_on
+  with pytest.raises(ValueError, match="2 environments"):
+    fresh.restore_curricula(states[:1])
+
+
+def test_an_episode_that_ended_with_the_iteration_is_recorded_after_a_resume():
+  """A fall on the iteration's last step is recorded at the next reset: the
+  state carries it, so a resumed environment drops the level too."""
+  make = lambda: cassie_suite.load("visual_single_slopes", terrain="slope", seed=3,
+                                   difficulty={"start": 0.5, "step": 0.1, "jitter": 0.0})
+  env = make()
+  env.reset()
+  while not env.step(np.zeros(12)).last():
+    pass
+  state = env.curriculum_state()
+  assert state == {"level": 0.5, "pending": [False, True]}
+  resumed = make()
+  resumed.restore_curriculum(state)
+  env.random_state.seed(9)
+  resumed.random_state.seed(9)
+  env.reset()
+  resumed.reset()
+  assert resumed.task.difficulty == env.task.difficulty == pytest.approx(0.4)
+  with pytest.raises(ValueError, match="without a difficulty curriculum"):
+    cassie_suite.load("visual_single_slopes", terrain="slope").restore_curriculum(state)
+
+
+def test_a_regimen_carries_each_terrains_curriculum():
+  make = lambda: cassie_suite.load("visual_single_gaps", seed=2,
+                                   difficulty={"start": 0.5, "step": 0.1, "jitter": 0.0})
+  env = make()
+  for _ in range(2):
+    env.reset()
+    while not env.step(np.zeros(12)).last():
+      pass
+  state = env.curriculum_state()
+  assert set(state) == {"gap"} and state["gap"]["pending"] == [False, True]
+  resumed = make()
+  resumed.restore_curriculum(state)
+  assert resumed.curriculum_state() == state
+  with pytest.raises(ValueError, match="'slope'"):
+    resumed.restore_curriculum({"slope": state["gap"]})

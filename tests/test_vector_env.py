@@ -119,3 +119,23 @@ def test_blocks_split_the_batch_contiguously():
   assert vector_env.blocks(32, 2) == [(0, 16), (16, 32)]
   assert vector_env.blocks(2, 5) == [(0, 1), (1, 2)]  # no idle worker
   assert vector_env.blocks(4, 0) == [(0, 4)]
+
+
+def test_worker_processes_report_and_restore_each_environments_curriculum():
+  def played(envs):
+    envs.reset(list(range(3)))
+    for _ in range(25):  # episodes of 10 steps: the levels move
+      envs.step(np.full((3, 2), 0.3))
+    return envs.curriculum_states()
+
+  local = vector_env.InProcessEnvironments(toy_envs.CurriculumPointMass, [0, 1, 2])
+  parallel = vector_env.ParallelEnvironments(toy_envs.CurriculumPointMass, [0, 1, 2],
+                                             num_workers=2)
+  states = played(parallel)
+  assert states == played(local) and any(s['level'] > 0 for s in states)
+  other = vector_env.ParallelEnvironments(toy_envs.CurriculumPointMass, [5, 6, 7],
+                                          num_workers=2)
+  other.restore_curricula(states)
+  assert other.curriculum_states() == states
+  for envs in (parallel, other):
+    envs.close()

@@ -70,6 +70,45 @@ class PointMass(dm_env.Environment):
         act_perm=np.arange(2), act_sign=np.array([-1, 1], np.float32))
 
 
+class CurriculumPointMass(PointMass):
+  """PointMass whose goals spread out with a level, moved by each episode's
+  end as the walking task's difficulty curriculum moves: recorded at the next
+  reset (+0.1 after a time-out, -0.05 after leaving the box, held for an
+  episode cut short), and carried over a resume by `curriculum_state`.
+  Episodes of 10 steps, so that a rollout of 32 holds several."""
+
+  def __init__(self, seed=0, time_limit=10):
+    super().__init__(seed, time_limit)
+    self.level, self._begun, self._left = 0.0, False, False
+
+  def reset(self):
+    if self._begun:
+      if self._t >= self._time_limit:
+        self.level = min(1.0, self.level + 0.1)
+      elif self._left:
+        self.level = max(0.0, self.level - 0.05)
+    self._begun, self._left = True, False
+    timestep = super().reset()
+    self._goal = self._goal * (1.0 + self.level)
+    return timestep._replace(observation=self._observation())
+
+  def step(self, action):
+    timestep = super().step(action)
+    self._left = self._left or (timestep.last() and timestep.discount == 0.0)
+    return timestep
+
+  def curriculum_state(self):
+    return {"level": self.level,
+            "pending": [self._t >= self._time_limit, self._left] if self._begun else None}
+
+  def restore_curriculum(self, state):
+    self.level = state["level"]
+    if state["pending"] is not None:
+      self._begun = True
+      self._t = self._time_limit if state["pending"][0] else 0
+      self._left = state["pending"][1]
+
+
 class CueRecall(dm_env.Environment):
   """Recall a cue after `delay` steps: a memory task.
 

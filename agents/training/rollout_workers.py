@@ -121,6 +121,12 @@ class RolloutWorker:
     collection = loop.collect(self._length, seeds)
     return self._actor.take_rollout(), collection
 
+  def curriculum_states(self):
+    return self._envs.curriculum_states()
+
+  def restore_curricula(self, states):
+    self._envs.restore_curricula(states)
+
   def close(self):
     self._envs.close()
 
@@ -159,6 +165,14 @@ class RolloutPool:
     """Every block's (Rollout, Collection); the variables go to each worker once."""
     return self._workers.call_all('collect', [(seeds,) for seeds in seeds_per_block],
                                   shared=(variables,))
+
+  def curriculum_states(self):
+    """Every environment's curriculum state, in batch order."""
+    return [state for block in self._workers.call_all(
+        'curriculum_states', [()] * len(self.blocks)) for state in block]
+
+  def restore_curricula(self, states):
+    self._workers.call_all('restore_curricula', [(states[a:b],) for a, b in self.blocks])
 
   def close(self):
     self._workers.close()

@@ -372,6 +372,10 @@ class _Run:
   stage: Optional[dict] = None  # the warm start's record
   elapsed_before: float = 0.0
   started: float = dataclasses.field(default_factory=time.perf_counter)
+  # The environments' difficulty curricula: as the checkpoint resumed from
+  # recorded them, and the batch that collects (in-process or the workers').
+  curricula: Optional[list] = None
+  environments: object = None
 
   @property
   def observation_size(self):
@@ -439,6 +443,7 @@ def _resume(run, log):
         f'{frozen.sha256 if frozen else None})')
   run.agent.learner.restore(state)
   run.stage = metadata.get('init_from')
+  run.curricula = metadata.get('curricula')
   run.elapsed_before = float(metadata.get('elapsed_seconds', 0.0))
   _remove_stale_temporaries(run.paths.workdir)
   _truncate_metrics(run.paths.metrics, run.agent.learner.iteration)
@@ -462,6 +467,7 @@ def _save_checkpoint(run, path=None):
       'mirror_loss': learner.uses_mirror,
       **({'blind': run.frozen.record()} if run.frozen else {}),
       **({'command_offset': run.offset_record} if run.offset_record else {}),
+      **_curricula_record(run),
       **({'init_from': run.stage,
           'total_samples': run.samples + run.stage['total_samples']} if run.stage else {})})
   if path != run.paths.checkpoint:
@@ -473,6 +479,15 @@ def _save_checkpoint(run, path=None):
     plotting.plot_success_curve(run.paths.episodes,
                                 os.path.join(run.paths.workdir, SUCCESS_CURVE_NAME),
                                 title=f'{title}: training episodes crossed')
+
+
+def _curricula_record(run):
+  """{'curricula': each environment's curriculum state} where any has one
+  (once the environments are closed: as they were at the last save)."""
+  if run.environments is not None:
+    states = run.environments.curriculum_states()
+    run.curricula = states if any(state is not None for state in states) else None
+  return {'curricula': run.curricula} if run.curricula else {}
 
 
 def _train_iterations(run, factory, total_samples, num_workers, executor, address,
@@ -487,11 +502,15 @@ def _train_iterations(run, factory, total_samples, num_workers, executor, addres
          if show_progress else None)
   run.started = time.perf_counter()
   environments, loop = _collection(run, factory, num_workers, executor, address, bar)
+  if run.curricula:
+    environments.restore_curricula(run.curricula)  # where the checkpoint left them
+  run.environments = environments
   try:
     _iterate(run, loop, range(start_iteration, total_iterations), bar,
              checkpoint_interval_seconds, snapshot_samples)
   finally:
     environments.close()
+    run.environments = None
     if bar:
       bar.close()
   if start_iteration >= total_iterations:
@@ -500,7 +519,8 @@ def _train_iterations(run, factory, total_samples, num_workers, executor, addres
 
 
 def _collection(run, factory, num_workers, executor, address, bar):
-  """(environments to close, the loop that collects one iteration's rollout)."""
+  """(the environments: to close, and to ask for their curricula; the loop
+  that collects one iteration's rollout)."""
   config = run.config
   start = run.agent.learner.iteration
   first_seeds = vector_env.environment_seeds(run.seed, start, config.num_envs)
@@ -514,8 +534,7 @@ def _collection(run, factory, num_workers, executor, address, bar):
         blind=(run.frozen.path, run.frozen.sha256) if run.frozen else None,
         command_offset=run.offset_record)
     pool = rollout_workers.RolloutPool(spec, first_seeds, num_workers, executor, address)
-    loop = rollout_workers.WorkerLoop(run.agent, pool, config.rollout_length)
-    return loop, loop
+    return pool, rollout_workers.WorkerLoop(run.agent, pool, config.rollout_length)
   # All environments and the actor in this process, stepped together.
   environments = vector_env.InProcessEnvironments(factory, first_seeds)
   # While an iteration collects, the learner's count is the iterations before it.

@@ -79,6 +79,11 @@ def _reseed(env, seed: int, factory: EnvironmentFactory):
   return factory(seed=seed)
 
 
+def _curriculum_state(env):
+  state = getattr(env, 'curriculum_state', None)
+  return state() if callable(state) else None
+
+
 def _stack(timesteps) -> tuple[np.ndarray, ...]:
   step_type = np.array([int(ts.step_type) for ts in timesteps], np.int8)
   reward = np.array(
@@ -132,6 +137,18 @@ class InProcessEnvironments(BatchedEnvironment):
     """(observation size, action size): what a worker's driver asks first."""
     return self.observation_size, self.action_size
 
+  def curriculum_states(self):
+    """Each environment's difficulty curriculum state (None where it has
+    none): what a resumed run puts back to go on exactly."""
+    return [_curriculum_state(env) for env in self._envs]
+
+  def restore_curricula(self, states):
+    if len(states) != self.num_envs:
+      raise ValueError(f'{len(states)} curriculum states for {self.num_envs} environments')
+    for env, state in zip(self._envs, states):
+      if state is not None:
+        env.restore_curriculum(state)
+
   def reset(self, seeds):
     return _as_timestep(self.reset_arrays(seeds))
 
@@ -184,6 +201,15 @@ class ParallelEnvironments(BatchedEnvironment):
     actions = np.asarray(actions)  # As given: in-process and workers agree.
     return _as_timestep(self._concatenate(self._workers.call_all(
         'step_arrays', [(actions[a:b],) for a, b in self._blocks])))
+
+  def curriculum_states(self):
+    return [state for block in self._workers.call_all(
+        'curriculum_states', [()] * len(self._blocks)) for state in block]
+
+  def restore_curricula(self, states):
+    if len(states) != self.num_envs:
+      raise ValueError(f'{len(states)} curriculum states for {self.num_envs} environments')
+    self._workers.call_all('restore_curricula', [(states[a:b],) for a, b in self._blocks])
 
   def pop_statistics(self):
     merged = episode_statistics.EpisodeStatistics()

@@ -11,6 +11,7 @@ from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_env import specs
 
+from cassie_suite.arenas import base as arena_base
 from cassie_suite.arenas import height_map as height_map_lib
 from cassie_suite.tasks import assistance as assistance_lib
 from cassie_suite.tasks import clock as clock_lib
@@ -94,6 +95,27 @@ class Walking(composer.Task):
   def options(self):
     """The task's `WalkingOptions`."""
     return self._options
+
+  def curriculum_state(self):
+    """What a resumed training run needs to carry this task's difficulty
+    curriculum on exactly, as JSON: the level, and the outcome so far of the
+    episode under way ([crossed, fallen]), which the next reset records; None
+    without a curriculum."""
+    if not hasattr(self._difficulty, "record"):
+      return None
+    pending = [bool(self.crossed), bool(self._fallen)] if self._episodes_begun else None
+    return {"level": float(self._difficulty.level), "pending": pending}
+
+  def restore_curriculum(self, state):
+    """Puts back a `curriculum_state` (None: nothing to restore)."""
+    if state is None:
+      return
+    if not hasattr(self._difficulty, "record"):
+      raise ValueError("a curriculum state was given to a task without a difficulty curriculum")
+    self._difficulty.level = arena_base.check_difficulty(state["level"])
+    if state["pending"] is not None:
+      self._episodes_begun = max(self._episodes_begun, 1)
+      self.crossed, self._fallen = (bool(v) for v in state["pending"])
 
   def _reset_episode_state(self):
     self._step_count = 0

@@ -9,9 +9,11 @@ lets the policy evaluate the critic on a time limit's final observation with
 the episode's own LSTM state, for the truncation bootstrap.
 
 Worker processes are agents.executor's (spawned, one pipe each, stepped in
-lockstep); this module imports no JAX so workers stay light. Every environment is re-seeded at every `reset`, from
-one run seed (`environment_seeds`), which makes each iteration of training a
-pure function of (seed, iteration).
+lockstep); this module imports no JAX so workers stay light. Every
+environment is re-seeded at every `reset`, from one run seed
+(`environment_seeds`), which makes each iteration of training a pure
+function of (seed, iteration) and of the environments' curricula, the one
+state they carry from iteration to iteration (`curriculum_states`).
 """
 
 import abc

@@ -68,7 +68,9 @@ class Worker:
     task = controllers_lib.task_name(controller)
     options = controllers_lib.task_options(controller)
     key = (manifest_lib.procedure_key(procedure), task, json.dumps(options, sort_keys=True))
-    scene = self._scenes.get(key) or self._scenes.get(key + (level_index,))
+    scene = self._scenes.get(key)
+    if scene is None:
+      scene = self._scenes.get(key + (level_index,))
     if scene is None:
       while len(self._scenes) >= self.MAX_SCENES:
         self._scenes.popitem(last=False)  # free the oldest model before the next compile

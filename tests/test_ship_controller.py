@@ -189,3 +189,27 @@ def test_a_residual_with_a_command_offset_ships_with_it(tmp_path):
     controller = agents.load_controller(path)
     assert controller.describe()['command_offset'] == offset
     assert controller.act(cassie_suite_timestep()).shape == (12,)
+
+
+@pytest.mark.slow
+def test_a_policy_only_shipment_acts_as_the_whole_one_and_refuses_a_resume(tmp_path, capsys):
+  run = str(tmp_path / 'run')
+  assert train.main(TINY + ['--samples', '128', '--workdir', run]) == 0
+  whole, policy = str(tmp_path / 'whole'), str(tmp_path / 'policy')
+  ship_controller.ship(run, whole)
+  info = ship_controller.ship(run, policy, policy_only=True)
+  flat, metadata = checkpoint.load(os.path.join(policy, 'checkpoint.npz'))
+  assert flat and all(k.startswith(('params/actor/', 'normalizer/')) for k in flat)
+  assert metadata['training_state'] == ship_controller.POLICY_ONLY_NOTE
+  assert info['sha256'] == checkpoint.file_sha256(os.path.join(policy, 'checkpoint.npz'))
+  assert (os.path.getsize(os.path.join(policy, 'checkpoint.npz'))
+          < os.path.getsize(os.path.join(whole, 'checkpoint.npz')) / 2)
+  env = cassie_suite.load('blind', seed=3)
+  acting = [agents.load_controller(d) for d in (whole, policy)]
+  timestep = env.reset()
+  for _ in range(20):
+    actions = [c.act(timestep) for c in acting]
+    assert (actions[0] == actions[1]).all()
+    timestep = env.step(actions[0])
+  assert train.main(RUN + ['--samples', '256', '--workdir', policy, '--resume']) == 2
+  assert 'holds a policy alone' in capsys.readouterr().err

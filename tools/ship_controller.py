@@ -2,6 +2,7 @@
 
   python tools/ship_controller.py runs/blind controllers/blind
   python tools/ship_controller.py runs/visual_multi controllers/visual_multi
+  python tools/ship_controller.py --policy-only runs/visual_multi controllers/visual_multi
   python tools/ship_controller.py --standing runs/blind controllers/blind
   python tools/ship_controller.py --turning runs/stage28 controllers/blind
   python tools/ship_controller.py --heading-hold controllers/blind
@@ -21,6 +22,11 @@ changes); lineage_metrics.csv holds all stages' rows with `total_samples`
 counted from the first, and learning_curve.png draws them with the stage
 boundaries. An evaluation.json of the checkpoint replaced is removed: run
 `python -m agents.evaluate controllers/NAME` for the new one.
+
+`--policy-only` ships the actor and the observation normaliser alone (about
+a sixth of a visual checkpoint: the critic and Adam's moments stay in RUN),
+for a controller whose training will not go on from the shipment; its
+metadata says so, and `agents.train --resume` refuses it by name.
 
 `--standing RUN DIR` instead puts RUN's checkpoint beside DIR's walker as
 its standing skill (a stand_walk part, `agents/controllers/standing.py`); a walking
@@ -49,6 +55,9 @@ from agents.training import plotting
 from agents.training import trainer
 
 WALKER_FILE = "checkpoint.npz"
+POLICY_PREFIXES = ("params/actor/", "normalizer/")
+# metadata['training_state'] of a policy-only shipment (agents.training.trainer reads it).
+POLICY_ONLY_NOTE = "dropped when shipped: resume from the run that trained it"
 # Snapshots copied beside a shipped controller (for developmental
 # trajectories); the run keeps them all.
 SNAPSHOTS_KEPT = 4
@@ -118,7 +127,25 @@ def _stage_summary(index, stage, first_config):
           "config_changes": {k: v for k, v in config.items() if first_config.get(k) != v}}
 
 
-def ship(run_dir, out_dir):
+def policy_arrays(flat):
+  """The arrays a controller acts with: the actor and the observation
+  normaliser (not the critic, not Adam's moments)."""
+  return {k: v for k, v in flat.items() if k.startswith(POLICY_PREFIXES)}
+
+
+def _write_walker(source, target, policy_only):
+  """The run's checkpoint as DIR's network: whole, or its policy alone."""
+  if not policy_only:
+    shutil.copyfile(source, target + ".tmp")
+    os.replace(target + ".tmp", target)
+    return
+  flat, metadata = checkpoint.load(source)
+  checkpoint.save(target, policy_arrays(flat), dict(metadata, training_state=POLICY_ONLY_NOTE))
+
+
+def ship(run_dir, out_dir, policy_only=False):
+  """Ships RUN as DIR (see the module docstring); `policy_only` drops the
+  critic and Adam's state from the shipped checkpoint."""
   source = os.path.join(run_dir, "checkpoint.npz")
   metadata = checkpoint.read_metadata(source)  # raises on a bad file, naming it
   os.makedirs(out_dir, exist_ok=True)
@@ -134,8 +161,7 @@ def ship(run_dir, out_dir):
     shipped_rows = loggers.read_csv(lineage_csv)
   stages = lineage(source, shipped_stages, shipped_sha256)
   target = os.path.join(out_dir, WALKER_FILE)
-  shutil.copyfile(source, target + ".tmp")
-  os.replace(target + ".tmp", target)
+  _write_walker(source, target, policy_only)
   _write_composition(out_dir, metadata)
   _remove_stale_evaluation(out_dir)
   # A run stopped between checkpoints has metric rows past its checkpoint.
@@ -231,7 +257,7 @@ def _ship_snapshots(run_dir, out_dir, samples, keep=SNAPSHOTS_KEPT):
   os.makedirs(target, exist_ok=True)
   for count in counts:
     flat, metadata = checkpoint.load(os.path.join(source, f"{count}.npz"))
-    actor = {k: v for k, v in flat.items() if k.startswith(("params/actor/", "normalizer/"))}
+    actor = policy_arrays(flat)
     path = os.path.join(target, f"{count}.npz")
     if not _holds(path, actor):  # a copy shipped before keeps its bytes (no churn)
       checkpoint.save(path, actor, metadata)
@@ -356,9 +382,11 @@ if __name__ == "__main__":
     spec = attach(*sys.argv[2:])
     print(f"{sys.argv[3]}: {composition.describe_spec(spec['root'])}")
     sys.exit(0)
-  if len(sys.argv) != 3:
+  policy_only = "--policy-only" in sys.argv[1:]
+  arguments = [a for a in sys.argv[1:] if a != "--policy-only"]
+  if len(arguments) != 2:
     sys.exit(__doc__)
-  info = ship(*sys.argv[1:])
+  info = ship(*arguments, policy_only=policy_only)
   print(f"shipped {info['task']}: {info['total_samples']} samples in {len(info['stages'])} "
         f"stage(s); last stage {info['samples']} samples, {info['iterations']} iterations, "
         f"{info['wall_time_hours']} h")

@@ -64,6 +64,11 @@ def _load_for_resume(path: str, template: dict, config, expect: dict):
   fresh value.
   """
   flat, metadata = checkpoint.load(path, expect=expect)
+  if 'training_state' in metadata or not any(k.startswith('params/critic/') for k in flat):
+    raise checkpoint.CheckpointError(
+        f'{path} holds a policy alone (training state: '
+        f'{metadata.get("training_state", "absent")}): a run cannot go on from it; '
+        'resume from the run directory that trained it')
   recorded = config_lib.PPOConfig.from_dict(metadata.get('config') or {}).to_dict()
   if json.loads(json.dumps(recorded)) != json.loads(json.dumps(config.to_dict())):
     raise checkpoint.CheckpointError(

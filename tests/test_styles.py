@@ -55,3 +55,19 @@ def test_legend_columns_fit_the_longest_full_name():
   assert styles.legend_columns(["visual_single_dropoffs_offset"] * 8, 14.0, 12) == 3
   assert styles.legend_columns(study, 3.0, 12) == 1
   assert styles.legend_columns(["a", "b"], 14.0) == 2
+
+
+def test_the_natural_unit_goes_on_a_top_axis_only_where_the_map_is_linear():
+  import matplotlib  # pylint: disable=import-outside-toplevel
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt  # pylint: disable=import-outside-toplevel
+  figure, (linear, flat) = plt.subplots(1, 2)
+  styles.natural_top_axis(linear, 90.0, 0.0, "slope angle (deg)")
+  styles.natural_top_axis(flat, 0.0, 1.0, "nothing")
+  styles.natural_top_axis(flat, float("nan"), 0.0, "nothing")
+  (top,) = linear.child_axes
+  assert top.get_xlabel() == "slope angle (deg)" and not flat.child_axes
+  linear.set_xlim(0, 1)
+  figure.canvas.draw()
+  assert top.get_xlim() == pytest.approx((0.0, 90.0))
+  plt.close(figure)

@@ -278,13 +278,11 @@ def _procedure_order(names):
 
 def _natural_axis(ax, scale):
   """The apparatus's unit on a top axis, where the map is linear."""
-  if not math.isfinite(scale.per_difficulty) or scale.per_difficulty == 0:
+  if not math.isfinite(scale.per_difficulty):
     return
-  slope, offset = scale.per_difficulty, scale(scale.lowest) - scale.per_difficulty * scale.lowest
-  top = ax.secondary_xaxis("top", functions=(lambda x: offset + slope * x,
-                                             lambda v: (v - offset) / slope))
-  top.set_xlabel(f"{scale.quantity} ({scale.unit})", fontsize=8)
-  top.tick_params(labelsize=7)
+  slope = scale.per_difficulty
+  styles_lib.natural_top_axis(ax, slope, scale(scale.lowest) - slope * scale.lowest,
+                              f"{scale.quantity} ({scale.unit})")
 
 
 def _draw_rates(ax, entries, styles):

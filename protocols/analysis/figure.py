@@ -79,12 +79,7 @@ def _natural_axis(ax, rows, apparatus):
   if len(np.unique(d[ok])) < 2:
     return
   slope, offset = np.polyfit(d[ok], value[ok], 1)
-  if abs(slope) < 1e-12:
-    return
-  top = ax.secondary_xaxis("top", functions=(lambda x: offset + slope * x,
-                                             lambda v: (v - offset) / slope))
-  top.set_xlabel(NATURAL_LABEL[apparatus], fontsize=8)
-  top.tick_params(labelsize=7)
+  styles_lib.natural_top_axis(ax, slope, offset, NATURAL_LABEL[apparatus])
 
 
 def figure_rows(rows):

@@ -11,10 +11,12 @@ next line style, so no two curves in one figure are drawn alike.
   styles.order(names)    -> the study's controllers first, in the study's order
   styles.handles(...)    -> legend handles that show colour, line style and marker
   styles.legend_columns(...) -> how many full names fit side by side
+  styles.natural_top_axis(...) -> the apparatus's own unit on a top axis
 """
 import dataclasses
 
 import matplotlib.lines
+import numpy as np
 
 # Distinct colours, handed out in this order: matplotlib's tab10 with black
 # in front (the reference controller) and a dark blue at the end, which is
@@ -126,3 +128,14 @@ def legend_columns(names, width_in, fontsize=10.0):
   longest = max((len(n) for n in names), default=1)
   per_entry = 0.6 * fontsize / 72.0 * longest + 0.9
   return max(1, min(len(names), int(width_in // per_entry)))
+
+
+def natural_top_axis(ax, slope, offset, label):
+  """The apparatus's own unit (value = offset + slope x difficulty) on a top
+  axis; nothing where the map is flat or undefined."""
+  if not (np.isfinite(slope) and np.isfinite(offset)) or abs(slope) < 1e-12:
+    return
+  top = ax.secondary_xaxis("top", functions=(lambda x: offset + slope * x,
+                                             lambda v: (v - offset) / slope))
+  top.set_xlabel(label, fontsize=8)
+  top.tick_params(labelsize=7)

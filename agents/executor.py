@@ -22,6 +22,7 @@ RuntimeError with its exit code. Every worker runs one thread of BLAS and
 XLA (N workers already fill N cores) and dies with the driver.
 """
 import collections
+import contextlib
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -53,6 +54,23 @@ def _die_with_parent(parent):
     pass  # not Linux: the parent check between calls still stops the worker
   if os.getppid() != parent:
     os._exit(1)
+
+
+@contextlib.contextmanager
+def _single_thread_children():
+  """The one-thread settings in the environment a spawned child starts with:
+  it imports numpy and MuJoCo while unpickling its worker, before any of its
+  own code runs. The driver's own environment is put back afterwards."""
+  saved = {name: os.environ.get(name) for name in ray_runtime.SINGLE_THREAD_ENV}
+  ray_runtime.single_thread_environment()
+  try:
+    yield
+  finally:
+    for name, value in saved.items():
+      if value is None:
+        os.environ.pop(name, None)
+      else:
+        os.environ[name] = value
 
 
 def _answer(function, refuse):
@@ -97,14 +115,15 @@ class Processes:
     self._refuse = tuple(refuse)  # () catches nothing: every error is a RuntimeError
     context = multiprocessing.get_context('spawn')
     self._connections, self._processes = [], []
-    for args in args_per_worker:
-      parent, child = context.Pipe()
-      process = context.Process(target=_serve, daemon=True,
-                                args=(child, make, tuple(args), os.getpid(), self._refuse))
-      process.start()
-      child.close()
-      self._connections.append(parent)
-      self._processes.append(process)
+    with _single_thread_children():
+      for args in args_per_worker:
+        parent, child = context.Pipe()
+        process = context.Process(target=_serve, daemon=True,
+                                  args=(child, make, tuple(args), os.getpid(), self._refuse))
+        process.start()
+        child.close()
+        self._connections.append(parent)
+        self._processes.append(process)
     for index in range(len(self._connections)):
       self._receive(index)  # each worker is built, or its error raised
 

@@ -1,6 +1,10 @@
 """Workers for tests/test_executor.py, importable by spawned processes."""
 import os
 
+# The environment this module was imported with: in a spawned worker, while
+# its worker was being unpickled, before any of the executor's code ran there.
+IMPORTED_WITH = dict(os.environ)
+
 
 class Recorder:
   """Answers with what it was asked, which worker it is and what it saw before."""
@@ -25,3 +29,6 @@ class Recorder:
 
   def pid(self):
     return os.getpid()
+
+  def started_with(self, name):
+    return IMPORTED_WITH.get(name)

@@ -64,3 +64,14 @@ def test_a_dead_worker_is_named_with_its_exit_code():
 def test_start_refuses_an_unknown_executor():
   with pytest.raises(ValueError, match="local"):
     executor.start(executor_toys.Recorder, [("a",)], "toy worker", executor="mpi")
+
+
+def test_workers_start_with_one_thread_and_the_drivers_environment_is_kept(monkeypatch):
+  """The settings reach a child before it builds its worker (numpy and MuJoCo
+  are imported while it unpickles); the driver's own stay as they were."""
+  monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+  monkeypatch.setenv("MKL_NUM_THREADS", "7")
+  with executor.Processes(executor_toys.Recorder, [("a",)], "toy worker") as pool:
+    assert pool.call_all("started_with", [("OMP_NUM_THREADS",)]) == ["1"]
+    assert pool.call_all("started_with", [("MKL_NUM_THREADS",)]) == ["7"]  # set: kept
+  assert "OMP_NUM_THREADS" not in os.environ and os.environ["MKL_NUM_THREADS"] == "7"

@@ -168,11 +168,10 @@ class RolloutPool:
 
   def curriculum_states(self):
     """Every environment's curriculum state, in batch order."""
-    return [state for block in self._workers.call_all(
-        'curriculum_states', [()] * len(self.blocks)) for state in block]
+    return vector_env.gather_curricula(self._workers, self.blocks)
 
   def restore_curricula(self, states):
-    self._workers.call_all('restore_curricula', [(states[a:b],) for a, b in self.blocks])
+    vector_env.scatter_curricula(self._workers, self.blocks, states)
 
   def close(self):
     self._workers.close()

@@ -86,6 +86,21 @@ def _curriculum_state(env):
   return state() if callable(state) else None
 
 
+def gather_curricula(workers, blocks_of_workers) -> list:
+  """Every environment's curriculum state, in batch order, from executor
+  workers that hold contiguous blocks and answer `curriculum_states`."""
+  return [state for block in workers.call_all('curriculum_states', [()] * len(blocks_of_workers))
+          for state in block]
+
+
+def scatter_curricula(workers, blocks_of_workers, states) -> None:
+  """Hands each worker its block's slice of `states` (batch order)."""
+  num_envs = blocks_of_workers[-1][1] if blocks_of_workers else 0
+  if len(states) != num_envs:
+    raise ValueError(f'{len(states)} curriculum states for {num_envs} environments')
+  workers.call_all('restore_curricula', [(states[a:b],) for a, b in blocks_of_workers])
+
+
 def _stack(timesteps) -> tuple[np.ndarray, ...]:
   step_type = np.array([int(ts.step_type) for ts in timesteps], np.int8)
   reward = np.array(
@@ -205,13 +220,10 @@ class ParallelEnvironments(BatchedEnvironment):
         'step_arrays', [(actions[a:b],) for a, b in self._blocks])))
 
   def curriculum_states(self):
-    return [state for block in self._workers.call_all(
-        'curriculum_states', [()] * len(self._blocks)) for state in block]
+    return gather_curricula(self._workers, self._blocks)
 
   def restore_curricula(self, states):
-    if len(states) != self.num_envs:
-      raise ValueError(f'{len(states)} curriculum states for {self.num_envs} environments')
-    self._workers.call_all('restore_curricula', [(states[a:b],) for a, b in self._blocks])
+    scatter_curricula(self._workers, self._blocks, states)
 
   def pop_statistics(self):
     merged = episode_statistics.EpisodeStatistics()

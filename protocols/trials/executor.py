@@ -5,7 +5,6 @@ controllers and its compiled scenes, one per controller interface for the world'
 import collections
 import dataclasses
 import json
-import os
 from typing import Optional, Tuple
 
 import agents
@@ -128,9 +127,6 @@ def execute(chunks, backend, workers):
     for chunk in chunks:
       yield from worker.run(chunk)
     return
-  for variable, value in ray_runtime.SINGLE_THREAD_ENV.items():
-    if variable != "MUJOCO_GL":  # the driver may film; its workers set it themselves
-      os.environ.setdefault(variable, value)
   pool = executor.Processes(Worker, [(backend,)] * min(workers, len(chunks)),
                             "trial worker", refuse=REFUSED)
   try:

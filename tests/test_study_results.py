@@ -8,11 +8,12 @@ import collections
 import csv
 import json
 import os
+import subprocess
 
 import pytest
 
 from protocols.trials import controllers, manifest, tables
-from protocols.storage import pack
+from protocols.storage import pack, retire
 
 pytestmark = pytest.mark.shipped
 
@@ -49,14 +50,25 @@ def test_each_controller_has_every_study_trial_of_each_procedure_once():
       assert per[(name, key)] == expected, (name, key)
 
 
-def test_retired_rows_are_archived_with_their_controller_entry():
-  retired = _manifest().get("retired", [])
+def _shallow():
+  done = subprocess.run(("git", "rev-parse", "--is-shallow-repository"), cwd=ROOT,
+                        capture_output=True, text=True, check=False)
+  return done.returncode != 0 or done.stdout.strip() != "false"
+
+
+@pytest.mark.parametrize("directory", ["study", "study/staircase",
+                                       "controllers/visual_multi/trajectory"])
+def test_retired_rows_are_in_history_whole_and_not_copied_in_the_tree(directory):
+  out = os.path.join(ROOT, directory)
+  with open(os.path.join(out, "manifest.json")) as f:
+    retired = json.load(f).get("retired", [])
+  assert retired and not os.path.exists(os.path.join(out, "retired"))
+  if _shallow():
+    pytest.skip("retired rows are read from git history, which a shallow clone lacks")
   for entry in retired:
-    archive = os.path.join(STUDY, entry["archive"])
-    with open(os.path.join(archive, "controller.json")) as f:
-      assert json.load(f)["sha256"] == entry["sha256"]
-    with open(os.path.join(archive, "trials.csv"), newline="") as f:
-      assert sum(1 for _ in csv.DictReader(f)) == entry["trials"]
+    trials, footfalls = retire.retired_rows(out, entry)  # checks the counts
+    assert {r["controller"] for r in trials} == {entry["name"]}
+    assert len(footfalls) == entry["footfalls"] > 0
   assert manifest.FORMAT == _manifest()["format"]
 
 

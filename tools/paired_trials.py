@@ -1,11 +1,12 @@
 """Two controllers on the same trials: where one crosses and the other does not.
 
+  python -m protocols.retire --out study --extract visual_single_dropoffs --to old
   python tools/paired_trials.py study dropoffs visual_single_dropoffs \
-      study/retired/visual_single_dropoffs-487cd102fa1d:visual_single_dropoffs [--levels 10:15]
+      old:visual_single_dropoffs [--levels 10:15]
 
 Each side is a controller NAME in the results directory (the first
-argument), or DIR:NAME for another results directory (a retired archive
-included). Trials are paired by procedure, size, level and trial index, and
+argument), or DIR:NAME for another results directory (a retired
+controller's rows, extracted, included). Trials are paired by procedure, size, level and trial index, and
 must share their seed (the same start): the pair differs only by the
 controller. Prints, per level and pooled over --levels: the pairs, each
 side's crossings, the discordant pairs (only A, only B) and McNemar's exact

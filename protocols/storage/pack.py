@@ -23,16 +23,15 @@ import os
 import sys
 import zlib
 
-from protocols.storage import retire
 from protocols.trials import tables
 
 PARTS = tables.PACKED_FOOTFALLS
-SUFFIX = ".csv.gz"
+SUFFIX = tables.PACKED_SUFFIX
 
 
 def part_name(controller):
   """The file name of a controller's part (its name, made safe for a path)."""
-  return retire.safe_name(controller) + SUFFIX
+  return os.path.basename(tables.packed_part("", controller))
 
 
 def _lines(rows):
@@ -69,8 +68,9 @@ def _write_part(path, rows):
 def pack(directory):
   """Splits DIR/footfalls.csv into DIR/footfalls/<controller>.csv.gz.
 
-  footfalls.csv itself is only read. Parts of controllers no longer in footfalls.csv are removed (their rows
-  are not in the table any more: a retired controller's are in its archive).
+  footfalls.csv itself is only read. Parts of controllers no longer in
+  footfalls.csv are removed (their rows are not in the table any more: a
+  retired controller's are in git history or its archive).
   Returns {controller: rows written}.
   Raises:
     ValueError: if DIR has no footfalls.csv or it is not a footfalls table.

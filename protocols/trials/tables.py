@@ -36,6 +36,17 @@ FOOTFALL_COLUMNS = (
 KEY_COLUMNS = ("procedure", "apparatus", "levels", "level_index", "controller", "trial_index")
 # footfalls.csv's committed form, one gzip per controller (protocols.pack).
 PACKED_FOOTFALLS = "footfalls"
+PACKED_SUFFIX = ".csv.gz"
+
+
+def safe_name(name):
+  """A controller's name as one path component."""
+  return name.replace(":", "_").replace("/", "_")
+
+
+def packed_part(directory, controller):
+  """The path of a controller's packed footfalls in results directory `directory`."""
+  return os.path.join(directory, PACKED_FOOTFALLS, safe_name(controller) + PACKED_SUFFIX)
 
 
 def _text(value):

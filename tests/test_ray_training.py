@@ -41,22 +41,21 @@ def test_two_iterations_agree_and_a_run_resumes_across_executors(tmp_path, blind
   # The reference: every environment and the actor in this process.
   local, local_rows = _train(tmp_path / 'local', 2 * per_iteration, blind_path, 'local',
                              num_workers=0)
-  on_ray, ray_rows = _train(tmp_path / 'ray', 2 * per_iteration, blind_path, 'ray')
-  # One iteration in local worker processes, the second on Ray.
+  # One iteration in local worker processes, the second on Ray. (A fresh
+  # start on Ray is the first-batch test above: the same batch, the same
+  # learner, so a whole fresh run on Ray would repeat it.)
   _train(tmp_path / 'mixed', per_iteration, blind_path, 'local')
   mixed, mixed_rows = _train(tmp_path / 'mixed', 2 * per_iteration, blind_path, 'ray',
                              resume=True)
-  assert [r['iteration'] for r in ray_rows] == [r['iteration'] for r in mixed_rows] == ['1', '2']
-  for rows in (ray_rows, mixed_rows):
-    for mine, theirs in zip(local_rows, rows):
-      for field in ('episode_return', 'episode_length', 'episodes_ended', 'policy_loss'):
-        np.testing.assert_allclose(float(mine[field]), float(theirs[field]), rtol=1e-3,
-                                   atol=1e-5, err_msg=field)
+  assert [r['iteration'] for r in mixed_rows] == ['1', '2']
+  for mine, theirs in zip(local_rows, mixed_rows):
+    for field in ('episode_return', 'episode_length', 'episodes_ended', 'policy_loss'):
+      np.testing.assert_allclose(float(mine[field]), float(theirs[field]), rtol=1e-3,
+                                 atol=1e-5, err_msg=field)
   for name, value in local.items():
     if name.startswith('params/'):
-      np.testing.assert_allclose(on_ray[name], value, atol=1e-4, err_msg=name)
       np.testing.assert_allclose(mixed[name], value, atol=1e-4, err_msg=name)
-  assert local['iteration'] == on_ray['iteration'] == mixed['iteration'] == 2
+  assert local['iteration'] == mixed['iteration'] == 2
 
 
 def test_executor_arguments_are_checked(tmp_path):

@@ -5,7 +5,9 @@
 For each run directory (metrics.csv and episodes.jsonl, as `agents.train`
 writes them, or a shipped controller directory): per window of iterations,
 the samples reached, training crossings per difficulty bin (0.2 wide) on
-the terrain, the mean approx KL, clip fraction, entropy, explained variance,
+the terrain, the mean level of its episodes (from the bins' centres: where a
+per-environment curriculum holds them, the terrain level of massively
+parallel legged locomotion, which rises as the policy improves), the mean approx KL, clip fraction, entropy, explained variance,
 the actor-gradient cosine of half minibatches (the signal read; blank for
 runs logged before it existed) and samples/s. Prints markdown. Nothing is
 written.
@@ -53,6 +55,17 @@ def read_run(run_dir, terrain):
   return rows, bins
 
 
+def mean_level(bins):
+  """The mean difficulty of the episodes counted in `bins` (each bin, 1/len
+  wide, taken at its centre); NaN where there are none."""
+  if not bins:
+    return math.nan
+  episodes = sum(n for n, _ in bins)
+  width = 1 / len(bins)
+  return (sum(n * (i + 0.5) * width for i, (n, _) in enumerate(bins)) / episodes
+          if episodes else math.nan)
+
+
 def window_rows(rows, bins, window):
   """One summary dict per window of `window` iterations."""
   out = []
@@ -69,13 +82,14 @@ def window_rows(rows, bins, window):
         totals[i][0] += episodes
         totals[i][1] += crossed
     summary["bins"] = totals
+    summary["level"] = mean_level(totals)
     out.append(summary)
   return out
 
 
 def markdown(run_dir, summaries):
-  head = ("| iterations | samples | crossed 0-0.2 | 0.2-0.4 | 0.4-0.6 | KL | clip | entropy "
-          "| expl. var. | grad cosine | samples/s |")
+  head = ("| iterations | samples | crossed 0-0.2 | 0.2-0.4 | 0.4-0.6 | mean level | KL | clip "
+          "| entropy | expl. var. | grad cosine | samples/s |")
   lines = [f"**{run_dir}**", "", head, "|" + "---|" * (head.count("|") - 1)]
   for s in summaries:
     cells = [s["iterations"], f"{s['samples'] / 1e6:.2f} M"]
@@ -85,6 +99,7 @@ def markdown(run_dir, summaries):
         cells.append(f"{crossed}/{episodes} = {100 * crossed / episodes:.0f}%")
       else:
         cells.append("")
+    cells.append("" if math.isnan(s["level"]) else f"{s['level']:.3f}")
     for column, digits in zip(COLUMNS, (4, 3, 2, 2, 3, 0)):
       value = s[column]
       cells.append("" if math.isnan(value) else f"{value:.{digits}f}")

@@ -213,3 +213,16 @@ def test_a_policy_only_shipment_acts_as_the_whole_one_and_refuses_a_resume(tmp_p
     timestep = env.step(actions[0])
   assert train.main(RUN + ['--samples', '256', '--workdir', policy, '--resume']) == 2
   assert 'holds a policy alone' in capsys.readouterr().err
+
+
+def test_a_config_field_newer_than_the_first_stage_is_no_change_at_its_default():
+  first = {k: v for k, v in ship_controller.config_lib.PPOConfig().to_dict().items()
+           if k != 'noise_correlation'}  # a stage run before the field existed
+  later = dict(ship_controller.config_lib.PPOConfig().to_dict(), discount=0.99)
+  summary = ship_controller._stage_summary(  # pylint: disable=protected-access
+      1, {'run': 'r', 'samples': 1, 'metadata': {'config': later}}, first)
+  assert summary['config_changes'] == {'discount': 0.99}
+  later['noise_correlation'] = 0.9
+  summary = ship_controller._stage_summary(  # pylint: disable=protected-access
+      1, {'run': 'r', 'samples': 1, 'metadata': {'config': later}}, first)
+  assert summary['config_changes'] == {'discount': 0.99, 'noise_correlation': 0.9}

@@ -51,6 +51,7 @@ from agents.controllers import controller as controller_lib
 from agents.controllers import heading_hold
 from agents.training import loggers
 from agents.controllers import new_inputs
+from agents.ppo import config as config_lib
 from agents.training import plotting
 from agents.training import trainer
 
@@ -118,13 +119,18 @@ def lineage(checkpoint_path, shipped_stages=(), shipped_sha256=None):
   return stages[::-1]
 
 
+# A field added to PPOConfig after a stage ran was at its default there.
+_DEFAULTS = config_lib.PPOConfig().to_dict()
+
+
 def _stage_summary(index, stage, first_config):
   m = stage["metadata"]
   config = m.get("config") or {}
   return {"stage": index, "run": stage["run"], "samples": stage["samples"],
           "task_overrides": m.get("task_overrides"), "seed": m.get("seed"),
           "config": config,
-          "config_changes": {k: v for k, v in config.items() if first_config.get(k) != v}}
+          "config_changes": {k: v for k, v in config.items()
+                             if first_config.get(k, _DEFAULTS.get(k)) != v}}
 
 
 def policy_arrays(flat):

@@ -94,7 +94,13 @@ def make_policy_step(networks: networks_lib.PPONetworks,
       else:
         noise = jax.random.normal(step_key, (env_rows.total,) + mean.shape[1:])
         noise = noise[env_rows.start:env_rows.stop]
+      if 'noise' in state:
+        noise = correlated_noise(config.noise_correlation, state['noise'], noise,
+                                 first[0] | (t == 0))
+        new_state['noise'] = noise
       action = mean + jnp.exp(log_std) * noise
+    if deterministic and 'noise' in state:
+      new_state['noise'] = state['noise']
     log_prob = losses.gaussian_log_prob(action, mean, log_std)
     env_action = action
     if blind is not None:
@@ -104,6 +110,15 @@ def make_policy_step(networks: networks_lib.PPONetworks,
             new_state)
 
   return jax.jit(step, static_argnames='deterministic')
+
+
+def correlated_noise(rho, previous, fresh, restart):
+  """One step of the AR(1) exploration noise (PPOConfig.noise_correlation):
+  rho * previous + sqrt(1 - rho^2) * fresh, and `fresh` itself in the rows
+  where `restart` (an episode's, or a rollout's, first step). Each step's
+  noise is N(0, 1) when `fresh` is."""
+  carried = rho * previous + jnp.sqrt(1.0 - rho * rho) * fresh
+  return jnp.where(restart[:, None], fresh, carried)
 
 
 class RolloutActor(core.Actor):
@@ -130,6 +145,7 @@ class RolloutActor(core.Actor):
     if env_rows is not None and env_rows.stop - env_rows.start != num_envs:
       raise ValueError(f'{num_envs} environments for rows {env_rows}')
     self._step = make_policy_step(networks, config, mirror_maps, blind, env_rows)
+    self._action_size = networks.action_size
     self._length = config.rollout_length
     self._store_states = config.sequence_mode == 'chunks'
     self._params = self._normalizer = None
@@ -153,6 +169,9 @@ class RolloutActor(core.Actor):
   def observe_first(self, timestep: dm_env.TimeStep) -> None:
     """Starts a rollout: every environment must be at a FIRST step."""
     self._state = self._zero_state(self._num_envs)
+    if self._config.noise_correlation:
+      # The AR(1) noise's last value, per environment; its first step restarts it.
+      self._state['noise'] = jnp.zeros((self._num_envs, self._action_size), jnp.float32)
     if self._blind is not None:
       self._state['blind'] = self._blind.initial_state(self._num_envs)
     self._key = jax.random.fold_in(self._base_key, self._iteration)
@@ -172,8 +191,9 @@ class RolloutActor(core.Actor):
     if self._t >= self._length:
       raise RuntimeError('rollout is full; call update() before acting on')
     if self._store_states and self._t % self._config.sequence_length == 0:
+      # The learner unrolls the networks alone: not the base, not the noise.
       self._buffer.store_state(self._t, {
-          k: v for k, v in self._state.items() if k != 'blind'})
+          k: v for k, v in self._state.items() if k not in ('blind', 'noise')})
     output, self._state = self._policy(observation)
     output = jax.tree.map(np.asarray, output)
     self._buffer.store_step(self._t, observation, self._timestep, output)

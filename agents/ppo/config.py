@@ -30,6 +30,14 @@ class PPOConfig:
       visual clock actions are set afresh every step, so noise on the phase
       offset shifts the right leg's clock by that much each step; a scale
       below 1 there keeps the exploration on the joints from jolting it.
+    noise_correlation: the exploration noise's correlation from one control
+      step to the next, rho in [0, 1). 0 is white noise. Above 0 it is an
+      AR(1) process, e_t = rho e_(t-1) + sqrt(1 - rho^2) xi_t, drawn afresh
+      at each episode's first step: each step's noise is still N(0, 1), so
+      the Gaussian's log-probability stays that of the step's action (the
+      marginal, as colored-noise PPO does; Hollenstein et al. 2024), but a
+      push lasts ~1 / (1 - rho) steps instead of averaging out through the
+      PD-driven legs within one.
     residual_init_std: std of a residual actor's output-layer weights at
       initialisation (0: exactly zero, so the composition starts as its
       base exactly but the layers below get no gradient at first).
@@ -101,6 +109,7 @@ class PPOConfig:
   learn_std: bool = False
   init_std: float = 0.13
   std_scales: tuple[float, ...] = ()
+  noise_correlation: float = 0.0
   residual_init_std: float = 1e-3
   min_log_std: float = -3.0
   max_log_std: float = 0.5
@@ -164,6 +173,8 @@ class PPOConfig:
       raise ValueError(f'init_std must be > 0, got {self.init_std}')
     if any(not scale > 0 for scale in self.std_scales):
       raise ValueError(f'std_scales must all be > 0, got {self.std_scales}')
+    if not 0.0 <= self.noise_correlation < 1.0:
+      raise ValueError(f'noise_correlation must lie in [0, 1), got {self.noise_correlation}')
     if self.residual_init_std < 0:
       raise ValueError(f'residual_init_std must be >= 0, got {self.residual_init_std}')
     if self.adaptive_kl is not None and not self.adaptive_kl > 0:

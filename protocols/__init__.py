@@ -16,7 +16,7 @@ Rooms, each with one job:
              figure (figure) and every figure's colours (styles).
   watching/  a recorded trial again (replay), its film (film), gait carpets
              (carpet).
-  storage/   upkeep of results directories (pack, retire).
+  storage/   upkeep of results directories (pack, retire, history).
 
 The commands users type stay here as thin entry points: `python -m
 protocols.run` (its own code: which controllers, the arguments), `.analyze`,

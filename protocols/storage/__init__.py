@@ -1,1 +1,2 @@
-"""Storage upkeep of results directories: packing footfalls, retiring a reshipped controller's rows."""
+"""Storage upkeep of results directories: packing footfalls, retiring a
+reshipped controller's rows, and reading rows back from git history."""

@@ -8,15 +8,31 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
-# One XLA compilation cache for the session, this process and the workers it
-# spawns (they inherit the variables): many tests build the same tiny agent,
-# and without it each build compiles the update again. A compiled program is
-# the same program, so results do not change; the first build still compiles.
+# One persistent XLA compilation cache for the tests: shared by this process
+# and the workers it spawns (they inherit the variables), and kept between
+# runs. Many tests build the same tiny agent, and without it each build
+# compiles the update again; a later run of the suite then compiles almost
+# nothing (tests/test_ship_controller.py: 287 s cold, 153 s warm). A cached
+# program is the same program: JAX keys it by its HLO, the compile options
+# and the jaxlib version, so a changed function compiles afresh and results
+# do not change. It is capped at 1 GB (least recently used go first).
+# JAX_COMPILATION_CACHE_DIR set outside (CI sets one per run) wins.
+def _cache_directory():
+  root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+  path = os.path.join(root, "cassie-suite", "xla-tests")
+  try:
+    os.makedirs(path, exist_ok=True)
+    return path
+  except OSError:  # no writable home: this run's own, removed at its end
+    path = tempfile.mkdtemp(prefix="cassie-suite-xla-")
+    atexit.register(shutil.rmtree, path, ignore_errors=True)
+    return path
+
+
 if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
-  _CACHE = tempfile.mkdtemp(prefix="cassie-suite-xla-")
-  atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
-  os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE
-  os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+  os.environ["JAX_COMPILATION_CACHE_DIR"] = _cache_directory()
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(1 << 30))
 
 
 def pytest_configure(config):

@@ -64,3 +64,17 @@ def test_the_readme_and_ci_install_through_the_constraints():
   assert 'pip install ' + test_command.strip() in ci
   assert '-m "not slow"' in test_command
   assert 'python -m pytest -q -n auto --dist loadfile -m slow tests' in ci
+
+
+def test_the_tests_compile_into_one_persistent_cache_and_ci_gives_each_run_its_own():
+  # Set by tests/conftest.py before anything imports JAX: this process has it.
+  cache = os.environ['JAX_COMPILATION_CACHE_DIR']
+  assert os.path.isdir(cache)
+  assert os.environ['JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS'] == '0'
+  import jax  # pylint: disable=import-outside-toplevel
+  assert jax.config.jax_compilation_cache_dir == cache
+  with open(os.path.join(REPO, '.ci', 'run')) as f:
+    ci = f.read()
+  # Fresh for each CI run, exported before the first pytest so both tiers share it.
+  assert ci.index('rm -rf .ci-xla-cache') < ci.index('export JAX_COMPILATION_CACHE_DIR=')
+  assert ci.index('export JAX_COMPILATION_CACHE_DIR=') < ci.index('python -m pytest')

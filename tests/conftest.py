@@ -15,8 +15,12 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 # nothing (tests/test_ship_controller.py: 287 s cold, 153 s warm). A cached
 # program is the same program: JAX keys it by its HLO, the compile options
 # and the jaxlib version, so a changed function compiles afresh and results
-# do not change. It is capped at 1 GB (least recently used go first).
-# JAX_COMPILATION_CACHE_DIR set outside (CI sets one per run) wins.
+# do not change. Past 1 GB the oldest entries go when a run starts (JAX's
+# own size cap locks the directory on every read and write of every test
+# process). JAX_COMPILATION_CACHE_DIR set outside (CI sets one per run) wins.
+CACHE_LIMIT = 1 << 30
+
+
 def _cache_directory():
   root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
   path = os.path.join(root, "cassie-suite", "xla-tests")
@@ -29,10 +33,23 @@ def _cache_directory():
     return path
 
 
+def prune(path, limit=CACHE_LIMIT):
+  """Removes the oldest files of `path` until it holds at most `limit` bytes."""
+  entries = sorted((entry.stat().st_mtime, entry.stat().st_size, entry.path)
+                   for entry in os.scandir(path) if entry.is_file())
+  total = sum(size for _, size, _ in entries)
+  for _, size, file_path in entries:
+    if total <= limit:
+      break
+    os.remove(file_path)
+    total -= size
+
+
 if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
   os.environ["JAX_COMPILATION_CACHE_DIR"] = _cache_directory()
+  if "PYTEST_XDIST_WORKER" not in os.environ:  # once a run, by the process that starts it
+    prune(os.environ["JAX_COMPILATION_CACHE_DIR"])
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
-os.environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(1 << 30))
 
 
 def pytest_configure(config):

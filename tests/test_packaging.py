@@ -78,3 +78,15 @@ def test_the_tests_compile_into_one_persistent_cache_and_ci_gives_each_run_its_o
   # Fresh for each CI run, exported before the first pytest so both tiers share it.
   assert ci.index('rm -rf .ci-xla-cache') < ci.index('export JAX_COMPILATION_CACHE_DIR=')
   assert ci.index('export JAX_COMPILATION_CACHE_DIR=') < ci.index('python -m pytest')
+
+
+def test_pruning_the_cache_removes_the_oldest_files_past_the_limit(tmp_path):
+  import conftest  # pylint: disable=import-outside-toplevel
+  for age, name in enumerate(['newest', 'middle', 'oldest']):
+    path = tmp_path / name
+    path.write_bytes(b'x' * 100)
+    os.utime(path, (1e9 - age * 1000, 1e9 - age * 1000))
+  conftest.prune(str(tmp_path), limit=250)
+  assert sorted(os.listdir(tmp_path)) == ['middle', 'newest']
+  conftest.prune(str(tmp_path), limit=1000)
+  assert sorted(os.listdir(tmp_path)) == ['middle', 'newest']

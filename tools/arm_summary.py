@@ -7,7 +7,8 @@ writes them, or a shipped controller directory): per window of iterations,
 the samples reached, training crossings per difficulty bin (0.2 wide) on
 the terrain, the mean level of its episodes (from the bins' centres: where a
 per-environment curriculum holds them, the terrain level of massively
-parallel legged locomotion, which rises as the policy improves), the mean approx KL, clip fraction, entropy, explained variance,
+parallel legged locomotion, which rises as the policy improves), the mean
+approx KL, clip fraction, entropy, explained variance,
 the actor-gradient cosine of half minibatches (the signal read; blank for
 runs logged before it existed) and samples/s. Prints markdown. Nothing is
 written.

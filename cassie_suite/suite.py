@@ -23,7 +23,8 @@ ALL_TASKS = ("blind",) + tuple(regimens.VISUAL_TASKS)
 # Overrides handed to `walking.Walking` as they are (defaults: Walking's).
 _TASK_OPTIONS = ("min_reward", "start", "max_swing_force", "assistance", "deadbands",
                  "reward_kernels", "velocity_window", "stand_gait", "observe_velocity",
-                 "approach", "slow_down_free", "end_after_crossing")
+                 "approach", "slow_down_free", "end_after_crossing",
+                 "privileged_observations")
 _OVERRIDES = ("command", "time_limit", "seed", "random_state", "terrain", "difficulty",
               "command_ranges") + _TASK_OPTIONS
 # Task options that change what a controller is told (its observation), not
@@ -97,7 +98,9 @@ def load(name, **overrides):
   stance; default off, the framework's clock always walks); approach
   ({"distance": [lo, hi], "lateral": [lo, hi]}: a test apparatus' episodes
   start a drawn distance before its near edge, for training; default the
-  origin, 3.5 m before it). `blind` and any task
+  origin, 3.5 m before it); privileged_observations (True: the observation
+  ends with the simulator's state for an asymmetric critic,
+  `tasks/privileged.py`; default off). `blind` and any task
   given a terrain return a composer.Environment; a visual regimen without a
   terrain returns a `RegimenEnvironment` drawing each episode's terrain.
   """

@@ -227,3 +227,23 @@ def train_iterations(factory, config, iterations, seed=0):
     result.update(agent.last_metrics)
     results.append(result)
   return agent, results
+
+
+class PrivilegedPointMass(PointMass):
+  """PointMass whose observation ends with `privileged`: the offset to the
+  goal, which an asymmetric critic reads and the actor does not."""
+
+  def _observation(self):
+    observation = super()._observation()
+    observation['privileged'] = (self._goal - self._position).astype(np.float32)
+    return observation
+
+  def observation_spec(self):
+    spec = super().observation_spec()
+    spec['privileged'] = specs.Array((2,), np.float32, 'privileged')
+    return spec
+
+  def mirror_maps(self):
+    return types.SimpleNamespace(
+        obs_perm=np.arange(6), obs_sign=np.array([-1, 1, -1, 1, -1, 1], np.float32),
+        act_perm=np.arange(2), act_sign=np.array([-1, 1], np.float32))

@@ -182,17 +182,22 @@ def load_policy(path: str) -> Policy:
   actor_flat = {k[len('params/actor/'):]: v for k, v in flat.items()
                 if k.startswith('params/actor/')}
   actor_params = checkpoint.unflatten_like(template, actor_flat, source=path)
-  statistics = normalization.RunningStatistics.create(observation_size)
+  # An asymmetric critic's privileged values follow the actor's in the
+  # statistics; the actor never reads them.
+  privileged_size = int(metadata.get('privileged_size', 0))
+  statistics = normalization.RunningStatistics.create(observation_size + privileged_size)
   try:
     statistics.restore(
         {k: flat['normalizer/' + k] for k in ('count', 'mean', 'm2')})
   except KeyError as error:
     raise checkpoint.CheckpointError(
         f'{path}: no observation normaliser statistics ({error})') from error
-  if statistics.mean.shape != (observation_size,):
+  if statistics.mean.shape != (observation_size + privileged_size,):
     raise checkpoint.CheckpointError(
         f'{path}: normaliser has {statistics.mean.shape} values, metadata says '
-        f'{observation_size}')
+        f'{observation_size} + {privileged_size} privileged')
+  statistics.mean = statistics.mean[:observation_size]
+  statistics.m2 = statistics.m2[:observation_size]
   return Policy(networks, jax.tree.map(jnp.asarray, actor_params),
                 statistics.params(config.normalize_observations), config,
                 metadata, path)

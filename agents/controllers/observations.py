@@ -11,6 +11,8 @@ from typing import Mapping
 
 import numpy as np
 
+from cassie_suite.tasks import privileged
+
 
 def flatten_observation(observation) -> np.ndarray:
   """Concatenates an observation dict's values, in order, into float32."""
@@ -36,3 +38,19 @@ def observation_layout(observation_spec) -> 'collections.OrderedDict[str, int]':
 def observation_size(observation_spec) -> int:
   """The length of the flattened observation vector."""
   return sum(observation_layout(observation_spec).values())
+
+
+def split_privileged(layout):
+  """(the actor's layout, the size of the critic's privileged values).
+
+  The world's privileged observation (an asymmetric critic's) must come last,
+  so that the actor reads a prefix of the flat observation.
+  """
+  layout = collections.OrderedDict(layout)
+  names = list(layout)
+  if privileged.NAME not in layout:
+    return layout, 0
+  if names[-1] != privileged.NAME:
+    raise ValueError(f'the observation {privileged.NAME!r} must come last, got the order {names}')
+  size = layout.pop(privileged.NAME)
+  return layout, size

@@ -39,18 +39,22 @@ class PPOAgent(core.Actor):
 def make_agent(config: config_lib.PPOConfig, observation_size: int,
                action_size: int, seed: int,
                mirror_maps: Optional[mirror_lib.MirrorMaps] = None,
-               blind: Optional[Any] = None) -> PPOAgent:
+               blind: Optional[Any] = None,
+               privileged_size: int = 0) -> PPOAgent:
   """Builds networks, learner and actor for a batch of `config.num_envs`.
 
   With a frozen `blind` controller (`agents.controllers.residual.FrozenBlind`) the
   networks learn a residual on it: the actor's output layer starts at zero
-  and the actor adds the blind controller's action to it.
+  and the actor adds the blind controller's action to it. With a
+  `privileged_size`, the observation ends with that many values only the
+  critic reads (an asymmetric critic).
   """
   config.validate()
   if mirror_maps is not None:
-    mirror_maps.validate(observation_size, action_size)
+    mirror_maps.validate(observation_size + privileged_size, action_size)
   networks = networks_lib.make_networks(observation_size, action_size, config,
-                                        residual=blind is not None)
+                                        residual=blind is not None,
+                                        privileged_size=privileged_size)
   learner = learning.PPOLearner(networks, config, seed, mirror_maps)
   actor = acting.RolloutActor(
       networks, config, learner, learner.zero_state, config.num_envs, seed,

@@ -268,8 +268,10 @@ class PPOLearner(core.Learner):
     self._optimizer = make_optimizer(config)
     params = networks.init(jax.random.fold_in(self._key, 2**20))
     self._state = TrainingState(params, self._optimizer.init(params))
+    # Over the critic's privileged values as well: both networks read
+    # normalised inputs.
     self._normalizer = normalization.RunningStatistics.create(
-        networks.observation_size)
+        networks.input_size)
     self._iteration = 0
     self._advantages = jax.jit(functools.partial(
         losses.generalized_advantages, gamma=config.discount,

@@ -6,7 +6,8 @@ the step, so one unroll may run across several episodes. Acting uses the same
 function with T = 1, so training and acting cannot drift apart.
 
 Actor and critic are separate transforms with separate parameters (as in the
-public framework). The actor of a residual controller is an ordinary actor
+public framework). An asymmetric critic reads privileged values the actor
+does not: they end the input vector, and the actor reads only its prefix. The actor of a residual controller is an ordinary actor
 whose output is added to a frozen controller's (`agents.controllers.residual`); only its
 last layer starts differently, near zero (`residual_init_std`).
 """
@@ -176,7 +177,7 @@ class PPONetworks:
   """Pure functions of the actor and critic.
 
   Attributes:
-    observation_size: length of the flat observation.
+    observation_size: length of the actor's flat observation.
     action_size: length of the action.
     actor_apply: (params, obs [T,B,D], first [T,B], state) ->
       (mean [T,B,A], log_std [T,B,A], state).
@@ -184,6 +185,8 @@ class PPONetworks:
     actor_initial_state: batch_size -> zero actor state.
     critic_initial_state: batch_size -> zero critic state.
     init: key -> {'actor': params, 'critic': params}.
+    privileged_size: values after the actor's that only the critic reads.
+      Both functions take inputs of `input_size`; the actor drops them.
   """
   observation_size: int
   action_size: int
@@ -192,6 +195,13 @@ class PPONetworks:
   actor_initial_state: Callable[[int], RecurrentState]
   critic_initial_state: Callable[[int], RecurrentState]
   init: Callable[[jax.Array], dict]
+  privileged_size: int = 0
+
+  @property
+  def input_size(self) -> int:
+    """Length of the vector both functions take: the actor's, then the
+    critic's privileged values."""
+    return self.observation_size + self.privileged_size
 
 
 def _zero_state_fn(kind, hidden_sizes):
@@ -202,7 +212,7 @@ def _zero_state_fn(kind, hidden_sizes):
 
 def make_networks(observation_size: int, action_size: int,
                   config: config_lib.PPOConfig,
-                  residual: bool = False) -> PPONetworks:
+                  residual: bool = False, privileged_size: int = 0) -> PPONetworks:
   """Builds the actor and critic described by `config`.
 
   Args:
@@ -212,7 +222,11 @@ def make_networks(observation_size: int, action_size: int,
     residual: the actor's output is added to a frozen controller's; its last
       layer's weights are then drawn with std `config.residual_init_std`
       (only `init` differs, so a checkpoint loads the same either way).
+    privileged_size: values after the observation that only the critic
+      reads (an asymmetric critic); the actor's parameters do not depend on it.
   """
+  if privileged_size < 0:
+    raise ValueError(f'privileged_size must be >= 0, got {privileged_size}')
   actor = hk.without_apply_rng(hk.transform(
       lambda o, f, s: _actor_fn(o, f, s, action_size=action_size,
                                 config=config, residual=residual)))
@@ -221,17 +235,22 @@ def make_networks(observation_size: int, action_size: int,
   actor_initial_state = _zero_state_fn(config.core, config.hidden_sizes)
   critic_initial_state = _zero_state_fn(config.core, config.critic_hidden_sizes)
 
+  def actor_apply(params, inputs, first, state):
+    return actor.apply(params, inputs[..., :observation_size], first, state)
+
   def init(key):
     actor_key, critic_key = jax.random.split(key)
-    obs = jnp.zeros((1, 1, observation_size), jnp.float32)
+    inputs = jnp.zeros((1, 1, observation_size + privileged_size), jnp.float32)
     first = jnp.ones((1, 1), bool)
     return {
-        'actor': actor.init(actor_key, obs, first, actor_initial_state(1)),
-        'critic': critic.init(critic_key, obs, first, critic_initial_state(1)),
+        'actor': actor.init(actor_key, inputs[..., :observation_size], first,
+                            actor_initial_state(1)),
+        'critic': critic.init(critic_key, inputs, first, critic_initial_state(1)),
     }
 
   return PPONetworks(
       observation_size=observation_size, action_size=action_size,
-      actor_apply=actor.apply, critic_apply=critic.apply,
-      actor_initial_state=actor_initial_state,
-      critic_initial_state=critic_initial_state, init=init)
+      actor_apply=actor_apply if privileged_size else actor.apply,
+      critic_apply=critic.apply, actor_initial_state=actor_initial_state,
+      critic_initial_state=critic_initial_state, init=init,
+      privileged_size=privileged_size)

@@ -39,6 +39,7 @@ class WorkerSpec(NamedTuple):
     factory: factory(seed=int) -> dm_env.Environment.
     config: the run's PPOConfig.
     observation_size, action_size: the task's.
+    privileged_size: values after the observation that only the critic reads.
     layout: the task's observation layout ({name: size}).
     seed: the run seed.
     mirror_maps: the task's mirror maps, where the learner uses them.
@@ -55,6 +56,7 @@ class WorkerSpec(NamedTuple):
   mirror_maps: Any
   blind: Optional[tuple]
   command_offset: Optional[dict] = None
+  privileged_size: int = 0
 
 
 class _PushedVariables:
@@ -92,7 +94,8 @@ class RolloutWorker:
         raise RuntimeError(f'the base {path} on this node has sha256 {frozen.sha256}, '
                            f'the driver\'s {sha256}')
     networks = networks_lib.make_networks(spec.observation_size, action_size, config,
-                                          residual=frozen is not None)
+                                          residual=frozen is not None,
+                                          privileged_size=spec.privileged_size)
 
     def zero_state(batch_size):  # what the learner's zero_state holds
       state = {'actor': networks.actor_initial_state(batch_size),

@@ -152,7 +152,7 @@ def _truncate_episodes(path: str, iterations: int) -> None:
 def warm_start(learner, path: str, observation_size: int, action_size: int,
                blind_sha256: Optional[str] = None,
                keep_optimizer: bool = True,
-               layout: Optional[Sequence] = None) -> dict:
+               layout: Optional[Sequence] = None, privileged_size: int = 0) -> dict:
   """Starts `learner` from another run's network parameters and observation
   statistics (a curriculum stage); its iteration count starts afresh.
   Returns the record kept in this run's checkpoints.
@@ -166,10 +166,15 @@ def warm_start(learner, path: str, observation_size: int, action_size: int,
 
   With `layout` (this run's observation, (name, size) pairs), the source's
   observation may lack some of its names: those inputs start with zero
-  weights (`new_inputs`), so the stage starts as its source.
+  weights (`new_inputs`), so the stage starts as its source. Its critic
+  must read as many privileged values as this run's (`privileged_size`).
   """
   path = controller_lib.resolve_checkpoint_path(path)
   flat, metadata = checkpoint.load(path, expect={'action_size': action_size})
+  if int(metadata.get('privileged_size', 0)) != privileged_size:
+    raise checkpoint.CheckpointError(
+        f'{path}: its critic reads {metadata.get("privileged_size", 0)} privileged values, '
+        f'this run\'s {privileged_size}; a stage keeps the privileged_observations option')
   added = []
   if metadata.get('observation_size') != observation_size:
     source_layout = metadata.get('observation_layout')
@@ -293,8 +298,8 @@ def train(factory: Callable, task: str, config: config_lib.PPOConfig,
                 command_offset, log)
   if init_from is not None:
     run.stage = warm_start(run.agent.learner, init_from, run.observation_size, run.action_size,
-                           run.frozen.sha256 if run.frozen else None,
-                           keep_optimizer=not fresh_optimizer, layout=list(run.layout.items()))
+                           run.frozen.sha256 if run.frozen else None, not fresh_optimizer,
+                           list(run.layout.items()), run.privileged_size)
     log(f'started from {run.stage["path"]} ({run.stage["total_samples"]} samples behind it)')
   if resume:
     _resume(run, log)
@@ -367,13 +372,15 @@ class _Run:
   paths: _RunPaths
   seed: int
   task_overrides: dict
-  layout: dict
+  layout: dict  # the actor's observation
   env_action_size: int
   action_size: int  # the networks' (and checkpoints'): a residual's outputs
   mirror_maps: object
   frozen: object  # residual.FrozenBlind or None
   offset_record: Optional[dict]
   agent: object
+  # Values after the actor's observation that only an asymmetric critic reads.
+  privileged_size: int = 0
   stage: Optional[dict] = None  # the warm start's record
   elapsed_before: float = 0.0
   started: float = dataclasses.field(default_factory=time.perf_counter)
@@ -397,7 +404,8 @@ class _Run:
 def _set_up(factory, task, config, paths, seed, task_overrides, blind, command_offset, log):
   """Probes the task's spaces and builds the agent (on the frozen base, if any)."""
   probe = factory(seed=seed)
-  layout = observations.observation_layout(probe.observation_spec())
+  layout, privileged_size = observations.split_privileged(
+      observations.observation_layout(probe.observation_spec()))
   env_action_size = int(np.prod(probe.action_spec().shape))
   mirror_maps = mirror_lib.mirror_maps_of(probe)
   episode_steps = getattr(getattr(probe, 'task', None), 'time_limit_steps', None)
@@ -416,12 +424,12 @@ def _set_up(factory, task, config, paths, seed, task_overrides, blind, command_o
     mirror_maps = residual.mirror_with_offset(mirror_maps, command_offset, layout)
   action_size = frozen.residual_action_size if frozen else env_action_size
   agent = agent_lib.make_agent(config, sum(layout.values()), action_size, seed, mirror_maps,
-                               frozen)
+                               frozen, privileged_size)
   return _Run(task=task, config=config, paths=paths, seed=seed, task_overrides=task_overrides,
               layout=layout, env_action_size=env_action_size, action_size=action_size,
               mirror_maps=mirror_maps, frozen=frozen,
               offset_record=command_offset.to_dict() if command_offset is not None else None,
-              agent=agent)
+              agent=agent, privileged_size=privileged_size)
 
 
 def _resume(run, log):
@@ -438,7 +446,8 @@ def _resume(run, log):
       path, run.agent.learner.save(), run.config,
       expect={'task': run.task, 'seed': run.seed,
               'task_overrides': json.loads(json.dumps(run.task_overrides)),
-              'observation_size': run.observation_size, 'action_size': run.action_size})
+              'observation_size': run.observation_size, 'action_size': run.action_size,
+              **_privileged_record(run)})
   recorded = (metadata.get('blind') or {}).get('sha256')
   frozen = run.frozen
   if recorded != (frozen.sha256 if frozen else None):
@@ -456,6 +465,12 @@ def _resume(run, log):
   log(f'resumed {path} at iteration {run.agent.learner.iteration}')
 
 
+def _privileged_record(run):
+  """The size of the critic's privileged values, where there are any: the
+  normaliser's statistics are that much longer than the actor's input."""
+  return {'privileged_size': run.privileged_size} if run.privileged_size else {}
+
+
 def _save_checkpoint(run, path=None):
   """The learner's state and the run's record at `path` (default: the run's
   checkpoint, which also redraws the curves)."""
@@ -469,7 +484,7 @@ def _save_checkpoint(run, path=None):
       # A list, not a dict: JSON key sorting must not reorder it.
       'observation_layout': [[k, v] for k, v in run.layout.items()],
       'observation_size': run.observation_size, 'action_size': run.action_size,
-      'mirror_loss': learner.uses_mirror,
+      'mirror_loss': learner.uses_mirror, **_privileged_record(run),
       **({'blind': run.frozen.record()} if run.frozen else {}),
       **({'command_offset': run.offset_record} if run.offset_record else {}),
       **_curricula_record(run),
@@ -534,6 +549,7 @@ def _collection(run, factory, num_workers, executor, address, bar):
     from agents.training import rollout_workers  # pylint: disable=import-outside-toplevel
     spec = rollout_workers.WorkerSpec(
         factory=factory, config=config, observation_size=run.observation_size,
+        privileged_size=run.privileged_size,
         action_size=run.env_action_size, layout=dict(run.layout), seed=run.seed,
         mirror_maps=run.mirror_maps if run.agent.learner.uses_mirror else None,
         blind=(run.frozen.path, run.frozen.sha256) if run.frozen else None,

@@ -150,6 +150,10 @@ class WalkingOptions:
       or seconds: an episode ends this long after the robot has crossed
       the apparatus ("crossed", a truncation: discount 1), so training
       samples are spent on the obstacle, not on flat ground past it.
+    privileged_observations: False (the study), or True: the observation
+      ends with `privileged` (`tasks/privileged.py`), the obstacle's place,
+      kind and difficulty and the robot's heights above the terrain, for an
+      asymmetric critic; the actor never reads it. A training choice.
   """
   command: Optional[tuple] = None
   time_limit_steps: int = TRAINING_EPISODE_STEPS
@@ -169,6 +173,7 @@ class WalkingOptions:
   approach: Optional[dict] = None
   slow_down_free: bool = False
   end_after_crossing: Optional[float] = None
+  privileged_observations: bool = False
 
   def __post_init__(self):
     steps = self.time_limit_steps
@@ -190,7 +195,7 @@ class WalkingOptions:
     object.__setattr__(self, "end_after_crossing",
                        check_end_after_crossing(self.end_after_crossing))
     for name in ("visual_actions", "height_map", "stand_gait", "observe_velocity",
-                 "slow_down_free"):
+                 "slow_down_free", "privileged_observations"):
       object.__setattr__(self, name, _check_flag(getattr(self, name), name))
 
   @classmethod

@@ -17,6 +17,7 @@ from cassie_suite.tasks import assistance as assistance_lib
 from cassie_suite.tasks import clock as clock_lib
 from cassie_suite.tasks import commands as commands_lib
 from cassie_suite.tasks import options as options_lib
+from cassie_suite.tasks import privileged
 from cassie_suite.tasks import rewards
 from cassie_suite.tasks import termination
 from cassie_suite.walkers import cassie as cassie_lib
@@ -88,6 +89,9 @@ class Walking(composer.Task):
     ])
     if options.height_map:
       self._task_observables["height_map"] = observable.Generic(self._height_map)
+    if options.privileged_observations:
+      # Last, so that the actor's inputs are a prefix of the flat observation.
+      self._task_observables[privileged.NAME] = observable.Generic(self._privileged)
     for obs in self._task_observables.values():
       obs.enabled = True
 
@@ -204,7 +208,8 @@ class Walking(composer.Task):
   def observation_layout(self):
     """(name, size) of each enabled observation, in order."""
     sizes = {"walker/robot_state": 35, "walker/heading_frame_velocity": 3, "command": 3,
-             "gait": 4, "clock": 4, "height_map": int(np.prod(height_map_lib.SHAPE))}
+             "gait": 4, "clock": 4, "height_map": int(np.prod(height_map_lib.SHAPE)),
+             privileged.NAME: privileged.SIZE}
     return [(name, sizes[name]) for name, obs in self.observables.items()
             if obs.enabled and name in sizes]
 
@@ -212,6 +217,12 @@ class Walking(composer.Task):
     pelvis = self._walker.pelvis_position(physics)
     yaw = self._walker.pelvis_yaw(physics)
     return height_map_lib.height_map(self._arena, pelvis[:2], yaw, pelvis[2]).ravel()
+
+  def _privileged(self, physics):
+    feet = cassie_lib.unpack_sensors(self._walker.sensor_block(physics))["foot_pos"]
+    return privileged.observation(self._arena.geometry, self._arena.difficulty,
+                                  self._walker.pelvis_position(physics), feet,
+                                  self._arena.height_at)
 
   def mirror_maps(self):
     """Signed permutations that mirror the flattened observation and the action."""
@@ -232,6 +243,7 @@ class Walking(composer.Task):
     across, along = height_map_lib.SHAPE  # axis 0 runs right to left: flip it
     parts["height_map"] = (np.arange(across * along).reshape(across, along)[::-1].ravel(),
                            np.ones(across * along))
+    parts[privileged.NAME] = privileged.mirror()
     layout = self.observation_layout()
     obs_perm, obs_sign = mirror.concatenate([parts[n] for n, _ in layout])
     gait_offset = {"gait": np.array([0.0, 0.0, 0.0, 1.0])}

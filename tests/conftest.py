@@ -6,6 +6,8 @@ import tempfile
 
 import pytest
 
+import scheduling
+
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 # One persistent XLA compilation cache for the tests: shared by this process
@@ -64,6 +66,29 @@ def pytest_configure(config):
   # after it (.ci/run), so nothing goes untested.
   config.addinivalue_line(
       "markers", "slow: an integration test over ~5 s, run by CI after the quick suite")
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_make_scheduler(config, log):
+  # Whole files as before, the costliest first (tests/scheduling.py).
+  if config.getoption("dist") == "loadfile":
+    return scheduling.make_scheduler(config, log, scheduling.load_costs())
+  return None
+
+
+_RECORDER = scheduling.Recorder()
+
+
+def pytest_runtest_logreport(report):
+  # In the process that started the run: xdist forwards its workers' reports.
+  if os.environ.get("CASSIE_TEST_COSTS") and "PYTEST_XDIST_WORKER" not in os.environ:
+    _RECORDER.add(report)
+
+
+def pytest_sessionfinish(session):
+  path = os.environ.get("CASSIE_TEST_COSTS")
+  if path and "PYTEST_XDIST_WORKER" not in os.environ and _RECORDER.seconds:
+    _RECORDER.write(path)
 
 
 @pytest.fixture(scope="session")

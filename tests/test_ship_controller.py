@@ -161,6 +161,12 @@ def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
   written = os.stat(snapshot).st_mtime_ns
   ship_controller.ship(run, out)
   assert os.stat(snapshot).st_mtime_ns == written
+  # Shipped as its policy alone, the checkpoint is the final snapshot's bytes: one blob.
+  policy = str(tmp_path / 'controllers' / 'policy')
+  ship_controller.ship(run, policy, policy_only=True)
+  assert (pathlib.Path(policy, 'checkpoint.npz').read_bytes()
+          == pathlib.Path(policy, 'snapshots', '384.npz').read_bytes())
+  assert agents.load_controller(policy).describe()['base']['kind'] == 'network'
   # The shipped directory is its run as of the checkpoint: a later session
   # copies it back and resumes.
   import shutil  # pylint: disable=import-outside-toplevel

@@ -24,10 +24,7 @@ import argparse
 import datetime
 import json
 import os
-import shutil
 import sys
-
-import numpy as np
 
 from agents.controllers import checkpoint
 from agents.controllers import composition
@@ -38,25 +35,14 @@ REASON = "training state dropped: the same actor and normaliser, shipped policy-
 
 
 def _policy_file(directory):
-  """Writes the policy-only checkpoint; returns how ('snapshot N' or 'copy'),
+  """Writes the policy-only checkpoint; returns how ('snapshot' or 'policy'),
   or None where it already is one."""
   path = os.path.join(directory, ship_controller.WALKER_FILE)
   flat, metadata = checkpoint.load(path)
   if not any(k.startswith("params/critic/") for k in flat):
     return None
-  policy = ship_controller.policy_arrays(flat)
   snapshot = os.path.join(directory, "snapshots", f"{metadata['samples']}.npz")
-  if os.path.exists(snapshot) and ship_controller._holds(snapshot, policy):  # pylint: disable=protected-access
-    shutil.copyfile(snapshot, path + ".tmp")
-    os.replace(path + ".tmp", path)
-    how = f"snapshot {metadata['samples']}"
-  else:
-    checkpoint.save(path, policy, dict(metadata, training_state=ship_controller.POLICY_ONLY_NOTE))
-    how = "copy"
-  shipped, _ = checkpoint.load(path)
-  if shipped.keys() != policy.keys() or not all(np.array_equal(shipped[k], policy[k]) for k in policy):
-    raise RuntimeError(f"{path}: the policy-only file does not hold the checkpoint's policy")
-  return how
+  return ship_controller.write_policy(path, path, snapshot if os.path.exists(snapshot) else None)
 
 
 def _rewrite_records(directory):

@@ -26,7 +26,9 @@ boundaries. An evaluation.json of the checkpoint replaced is removed: run
 `--policy-only` ships the actor and the observation normaliser alone (about
 a sixth of a visual checkpoint: the critic and Adam's moments stay in RUN),
 for a controller whose training will not go on from the shipment; its
-metadata says so, and `agents.train --resume` refuses it by name.
+metadata says so, and `agents.train --resume` refuses it by name. Where the
+final snapshot is shipped too, the checkpoint is that snapshot's bytes, so a
+reship adds one blob for both.
 
 `--standing RUN DIR` instead puts RUN's checkpoint beside DIR's walker as
 its standing skill (a stand_walk part, `agents/controllers/standing.py`); a walking
@@ -139,14 +141,34 @@ def policy_arrays(flat):
   return {k: v for k, v in flat.items() if k.startswith(POLICY_PREFIXES)}
 
 
-def _write_walker(source, target, policy_only):
+def write_policy(source, target, snapshot=None):
+  """Writes the actor and normaliser of the checkpoint `source` to `target`
+  (which may be `source` itself): as the bytes of `snapshot` where that
+  shipped snapshot holds exactly them, so that git stores no second blob,
+  else as a policy-only checkpoint. Returns how ('snapshot' or 'policy')."""
+  flat, metadata = checkpoint.load(source)
+  policy = policy_arrays(flat)
+  if snapshot is not None and _holds(snapshot, policy):
+    shutil.copyfile(snapshot, target + ".tmp")
+    os.replace(target + ".tmp", target)
+    how = "snapshot"
+  else:
+    checkpoint.save(target, policy, dict(metadata, training_state=POLICY_ONLY_NOTE))
+    how = "policy"
+  written, _ = checkpoint.load(target)
+  if written.keys() != policy.keys() or not all(np.array_equal(written[k], policy[k])
+                                                for k in policy):
+    raise RuntimeError(f"{target}: the policy-only file does not hold {source}'s policy")
+  return how
+
+
+def _write_walker(source, target, policy_only, final_snapshot):
   """The run's checkpoint as DIR's network: whole, or its policy alone."""
   if not policy_only:
     shutil.copyfile(source, target + ".tmp")
     os.replace(target + ".tmp", target)
     return
-  flat, metadata = checkpoint.load(source)
-  checkpoint.save(target, policy_arrays(flat), dict(metadata, training_state=POLICY_ONLY_NOTE))
+  write_policy(source, target, final_snapshot if os.path.exists(final_snapshot) else None)
 
 
 def ship(run_dir, out_dir, policy_only=False):
@@ -167,7 +189,10 @@ def ship(run_dir, out_dir, policy_only=False):
     shipped_rows = loggers.read_csv(lineage_csv)
   stages = lineage(source, shipped_stages, shipped_sha256)
   target = os.path.join(out_dir, WALKER_FILE)
-  _write_walker(source, target, policy_only)
+  # Snapshots first: a policy-only walker is the final one's bytes.
+  snapshots = _ship_snapshots(run_dir, out_dir, metadata["samples"])
+  final_snapshot = os.path.join(out_dir, trainer.SNAPSHOT_DIR, f"{metadata['samples']}.npz")
+  _write_walker(source, target, policy_only, final_snapshot)
   _write_composition(out_dir, metadata)
   _remove_stale_evaluation(out_dir)
   # A run stopped between checkpoints has metric rows past its checkpoint.
@@ -225,7 +250,7 @@ def ship(run_dir, out_dir, policy_only=False):
     os.replace(kept + ".tmp", kept)
     plotting.plot_success_curve(kept, os.path.join(out_dir, trainer.SUCCESS_CURVE_NAME),
                                 title=f"{metadata['task']}: training episodes crossed")
-  info["snapshots"] = _ship_snapshots(run_dir, out_dir, metadata["samples"])
+  info["snapshots"] = snapshots
   info["sha256"] = checkpoint.file_sha256(target)
   with open(os.path.join(out_dir, "metadata.json"), "w") as f:
     json.dump(info, f, indent=1)

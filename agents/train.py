@@ -19,9 +19,10 @@ the shipped controllers/framework_blind (`--blind` names another, `--blind
 none` trains a visual policy from scratch); a stage started with --init-from
 sits on its source's base. A resumed residual run finds its blind
 controller where the checkpoint recorded it unless --blind says otherwise.
-`--command-offset LIMIT [--command-offset-gain G]` gives the residual one
-more output, an offset of up to LIMIT m/s (G m/s per unit near 0) to the
-blind controller's forward-speed command (a documented option beyond the
+`--command-offset LIMIT [--command-offset-gain G] [--command-offset-down D]`
+gives the residual one more output, an offset of up to LIMIT m/s (down to
+-D m/s if given; G m/s per unit near 0) to the blind controller's
+forward-speed command (a documented option beyond the
 study's action space; a resumed run keeps its own). `--init-from` starts a new run (a curriculum stage, with its own --env and
 --set) from another run's parameters; its config is the source run's, with
 the --set fields changed:
@@ -209,6 +210,10 @@ def make_parser() -> argparse.ArgumentParser:
                       metavar='GAIN',
                       help='with --command-offset: m/s of offset per unit of the '
                            'residual\'s output near 0 (default 1)')
+  parser.add_argument('--command-offset-down', type=_positive_float, default=None,
+                      metavar='DOWN',
+                      help='with --command-offset: the largest offset below 0, m/s '
+                           '(default LIMIT), e.g. 0.8 to let the robot stop')
   parser.add_argument('--init-from', default=None, metavar='CHECKPOINT',
                       help='start a new run from this checkpoint\'s network '
                            'parameters and observation statistics (a '
@@ -301,8 +306,9 @@ def main(argv=None) -> int:
   if args.task not in cassie_suite.ALL_TASKS:
     parser.error(f'unknown task {args.task!r}; choose from '
                  f'{", ".join(cassie_suite.ALL_TASKS)}')
-  if args.command_offset_gain != 1.0 and args.command_offset is None and not args.resume:
-    parser.error('--command-offset-gain goes with --command-offset')
+  if ((args.command_offset_gain != 1.0 or args.command_offset_down is not None)
+      and args.command_offset is None and not args.resume):
+    parser.error('--command-offset-gain and --command-offset-down go with --command-offset')
   try:
     overrides = task_overrides_from(args.env)
     cassie_suite.load(args.task, **overrides).close()  # bad overrides fail here, clearly
@@ -375,7 +381,8 @@ def _new_run(args, overrides):
       print(f'{args.task}: a residual on {blind}, {whose} base (--blind {NO_BASE}: '
             'a visual policy from scratch)')
   command_offset = (residual.CommandOffset(limit=args.command_offset,
-                                           gain=args.command_offset_gain)
+                                           gain=args.command_offset_gain,
+                                           down_limit=args.command_offset_down)
                     if args.command_offset is not None else None)
   return dict(config=config, overrides=overrides, blind=blind, command_offset=command_offset,
               seed=0 if args.seed is None else args.seed)
@@ -414,7 +421,8 @@ def _resumed_run(parser, args, overrides):
       parser.error(f'--blind {NO_BASE}: {checkpoint_path} is a residual; a '
                    'resumed run keeps its base')
     blind = composition.recorded_base(metadata, checkpoint_path, blind)
-  if args.command_offset is not None or args.command_offset_gain != 1.0:
+  if (args.command_offset is not None or args.command_offset_gain != 1.0
+      or args.command_offset_down is not None):
     parser.error('--command-offset cannot change a run being resumed; '
                  'it keeps the one it recorded')
   return dict(config=config, overrides=overrides, blind=blind,

@@ -292,6 +292,27 @@ def test_a_command_offset_starts_at_zero_and_is_bounded():
     residual.CommandOffset.from_dict({'limit': 1.0})
 
 
+def test_a_command_offset_may_reach_further_down_than_up():
+  # Slowing 0.8 m/s to a standstill without asking for 1.6 m/s (issue 32).
+  stop = residual.CommandOffset(limit=0.3, gain=5.0, down_limit=0.8)
+  np.testing.assert_allclose(stop.offset(np.array([100.0, -100.0, 0.01, -0.01, 0.0]), np),
+                             [0.3, -0.8, 0.3 * np.tanh(0.05 / 0.3), -0.8 * np.tanh(0.05 / 0.8), 0])
+  # The same slope, gain, on both sides of 0: a residual at 0 starts as the base.
+  step = 1e-6
+  np.testing.assert_allclose(stop.offset(np.array([step, -step]), np), [5 * step, -5 * step],
+                             rtol=1e-6)
+  np.testing.assert_allclose(np.asarray(stop.offset(jnp.array([-100.0]))), [-0.8], rtol=1e-6)
+  assert stop.to_dict()['down_limit'] == 0.8
+  assert residual.CommandOffset.from_dict(stop.to_dict()) == stop
+  assert 'down_limit' not in residual.CommandOffset().to_dict()
+  with pytest.raises(ValueError, match='down_limit must be positive'):
+    residual.CommandOffset(down_limit=0.0)
+  args = train.make_parser().parse_args(
+      ['--task', 'visual_multi', '--samples', '1', '--workdir', 'x', '--command-offset', '0.3',
+       '--command-offset-gain', '5', '--command-offset-down', '0.8'])
+  assert train._new_run(args, {})['command_offset'] == stop  # pylint: disable=protected-access
+
+
 def test_the_offset_output_mirrors_as_the_input_it_offsets():
   maps = mirror_lib.MirrorMaps(
       obs_perm=np.array([1, 0, 2, 3]), obs_sign=np.array([1., 1., 1., -1.]),
@@ -399,7 +420,8 @@ def test_a_command_offset_is_kept_on_resume_and_needs_a_base(blind_path, offset_
   with pytest.raises(SystemExit):
     train.main(['--task', 'visual_standard', '--samples', '10', '--workdir', offset_run + '_z',
                 '--blind', blind_path, '--command-offset-gain', '3', '--no-progress'])
-  assert '--command-offset-gain goes with --command-offset' in capsys.readouterr().err
+  assert '--command-offset-gain and --command-offset-down go with --command-offset' in (
+      capsys.readouterr().err)
   with pytest.raises(SystemExit):
     train.main(['--task', 'visual_standard', '--samples', '10', '--workdir', offset_run + '_y',
                 '--blind', blind_path, '--command-offset', '-1', '--no-progress'])

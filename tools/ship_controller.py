@@ -338,8 +338,10 @@ def _write_composition(out_dir, metadata):
   description = f"trained on {metadata['task']}"
   offset = metadata.get("command_offset")
   if offset:
+    reach = (f"up to {offset['limit']:g}" if offset.get("down_limit") is None else
+             f"-{offset['down_limit']:g} to +{offset['limit']:g}")
     description += (f", its residual also offsetting the base's {offset['observation']}"
-                    f"[{offset['index']}] by up to {offset['limit']:g} (gain "
+                    f"[{offset['index']}] by {reach} (gain "
                     f"{offset.get('gain', 1.0):g}): beyond the study's actions")
   composition.write_spec(out_dir, {"name": os.path.basename(os.path.normpath(out_dir)),
                                    "description": description, "root": root})

@@ -116,32 +116,43 @@ class CommandOffset:
   base) and never more than `limit` either way, so that the base is never
   asked for a speed far outside what it was trained on. The gain sets how
   far the exploration noise and each update move the command: both move
-  `a` by about as much as they move a PD-target residual (radians).
+  `a` by about as much as they move a PD-target residual (radians). A
+  `down_limit` bounds the offsets below 0 on their own (the same curve with
+  `down_limit` in place of `limit`, so its slope at 0 is still `gain`): a
+  controller may slow the base's 0.8 m/s command to a standstill without
+  being able to ask for 1.6 m/s.
 
   Attributes:
     observation: the named observation holding the command.
     index: which of its values (0: the forward speed).
     limit: the largest offset, in the command's units (m/s).
     gain: the offset per unit of output near 0.
+    down_limit: the largest offset below 0 (None: `limit`).
   """
   observation: str = 'command'
   index: int = 0
   limit: float = 0.5
   gain: float = 1.0
+  down_limit: Optional[float] = None
 
   def __post_init__(self):
     if not isinstance(self.observation, str) or not self.observation:
       raise ValueError(f'command offset: observation must be a name, got {self.observation!r}')
     if int(self.index) != self.index or self.index < 0:
       raise ValueError(f'command offset: index must be a non-negative integer, got {self.index!r}')
-    for name in ('limit', 'gain'):
+    for name in ('limit', 'gain', 'down_limit'):
       value = getattr(self, name)
+      if value is None and name == 'down_limit':
+        continue
       if not (np.isfinite(value) and value > 0):
         raise ValueError(f'command offset: {name} must be positive, got {value!r}')
 
   def offset(self, output, xp=jnp):
     """The offset the residual's last output `output` stands for."""
-    return self.limit * xp.tanh(self.gain * output / self.limit)
+    if self.down_limit is None:
+      return self.limit * xp.tanh(self.gain * output / self.limit)
+    bound = xp.where(output < 0, self.down_limit, self.limit)
+    return bound * xp.tanh(self.gain * output / bound)
 
   def flat_index(self, layout: Mapping[str, int]) -> int:
     """Where the offset input lies in a flat observation of `layout`."""
@@ -156,8 +167,10 @@ class CommandOffset:
     return start + int(self.index)
 
   def to_dict(self) -> dict:
+    # No down_limit key where there is none: older records read the same.
     return {'observation': self.observation, 'index': int(self.index),
-            'limit': float(self.limit), 'gain': float(self.gain)}
+            'limit': float(self.limit), 'gain': float(self.gain),
+            **({} if self.down_limit is None else {'down_limit': float(self.down_limit)})}
 
   @classmethod
   def from_dict(cls, spec: Optional[Mapping]) -> Optional['CommandOffset']:
@@ -165,8 +178,9 @@ class CommandOffset:
       return None
     try:
       # A record without a gain is from before the gain existed: gain 1.
+      down = spec.get('down_limit')
       return cls(str(spec['observation']), int(spec['index']), float(spec['limit']),
-                 float(spec.get('gain', 1.0)))
+                 float(spec.get('gain', 1.0)), None if down is None else float(down))
     except (KeyError, TypeError, ValueError) as error:
       raise checkpoint.CheckpointError(
           f'command_offset {spec!r}: needs observation, index, limit ({error})') from None

@@ -53,6 +53,23 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
     prune(os.environ["JAX_COMPILATION_CACHE_DIR"])
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
+# The tests' programs are tiny (8-32 units, a few hundred samples), so LLVM's
+# optimisation of them costs more than it saves: at level 0 a cold tiny
+# training run took 11.7 s against 16.5 s. Set for this process and every
+# worker it starts; the same program still gives the same numbers in each,
+# and an XLA_FLAGS set outside that names a level wins.
+XLA_TEST_FLAG = "--xla_backend_optimization_level=0"
+
+
+def with_test_xla_flag(flags):
+  """XLA_FLAGS with the tests' optimisation level, unless `flags` names one."""
+  if "xla_backend_optimization_level" in flags:
+    return flags
+  return (flags + " " + XLA_TEST_FLAG).strip()
+
+
+os.environ["XLA_FLAGS"] = with_test_xla_flag(os.environ.get("XLA_FLAGS", ""))
+
 
 def pytest_configure(config):
   # Checks that pin the behaviour of shipped controller files (not of the

@@ -3,6 +3,8 @@
 import os
 import re
 import runpy
+import subprocess
+import sys
 
 import pytest
 import setuptools
@@ -78,6 +80,23 @@ def test_the_tests_compile_into_one_persistent_cache_and_ci_gives_each_run_its_o
   # Fresh for each CI run, exported before the first pytest so both tiers share it.
   assert ci.index('rm -rf .ci-xla-cache') < ci.index('export JAX_COMPILATION_CACHE_DIR=')
   assert ci.index('export JAX_COMPILATION_CACHE_DIR=') < ci.index('python -m pytest')
+
+
+def test_the_tests_compile_unoptimised_unless_told_a_level(tmp_path):
+  import conftest  # pylint: disable=import-outside-toplevel
+  assert conftest.XLA_TEST_FLAG in os.environ['XLA_FLAGS'].split()
+  assert conftest.with_test_xla_flag('') == '--xla_backend_optimization_level=0'
+  assert conftest.with_test_xla_flag('--xla_cpu_use_thunk_runtime=false') == (
+      '--xla_cpu_use_thunk_runtime=false --xla_backend_optimization_level=0')
+  assert conftest.with_test_xla_flag('--xla_backend_optimization_level=2') == (
+      '--xla_backend_optimization_level=2')
+  # A worker process the tests start inherits it, and XLA accepts it.
+  script = ('import os, jax; jax.numpy.ones(2).block_until_ready(); '
+            'print(os.environ["XLA_FLAGS"])')
+  done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                        check=False, cwd=tmp_path)
+  assert done.returncode == 0, done.stderr[-2000:]
+  assert conftest.XLA_TEST_FLAG in done.stdout.split()
 
 
 def test_pruning_the_cache_removes_the_oldest_files_past_the_limit(tmp_path):

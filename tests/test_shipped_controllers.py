@@ -28,7 +28,9 @@ def test_the_blind_controller_built_from_its_composition_acts_as_before_it():
     while not timestep.last():
       actions.append(controller.act(timestep))
       timestep = env.step(actions[-1])
-    np.testing.assert_array_equal(np.array(actions), recorded[f"actions_{i}"])
+    # Float noise only: the recording's build of XLA is not the tests' (which
+    # compile unoptimised, tests/conftest.py); measured apart by 3.7e-7.
+    np.testing.assert_allclose(np.array(actions), recorded[f"actions_{i}"], rtol=0, atol=1e-5)
 
 
 def test_every_shipped_controller_directory_loads_with_its_checksums():

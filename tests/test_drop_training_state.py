@@ -46,7 +46,7 @@ def test_a_controller_keeps_its_actions_and_its_results_their_provenance(tmp_pat
   trainer.train(toy_envs.PointMass, "point_mass", config, run, 192, seed=0, num_workers=0,
                 eval_episodes=0, show_progress=False, log=lambda _: None, snapshot_samples=64)
   shipped = str(repo / "controllers" / "walker")
-  ship_controller.ship(run, shipped)
+  ship_controller.ship(run, shipped, snapshots_kept=3)
   assert sorted(os.listdir(os.path.join(shipped, "snapshots"))) == ["128.npz", "192.npz", "64.npz"]
   old_sha, before = composition.checksum(shipped), _actions(shipped)
   results = repo / "results"

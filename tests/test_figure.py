@@ -43,6 +43,9 @@ def test_draw_writes_png_and_pdf_from_the_csv(tmp_path):
   assert [os.path.basename(p) for p in paths] == ["figure.png", "figure.pdf"]
   with open(paths[0], "rb") as f:
     assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+  from PIL import Image  # pylint: disable=import-outside-toplevel
+  with Image.open(paths[0]) as image:
+    assert image.mode == "P"  # the palette PNG of plotting.save_figure
   assert os.path.getsize(paths[1]) > 1000
   assert figure.main([out]) == 0
 

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from protocols.trials import controllers, procedures
+from protocols.trials import controllers, procedures, tables
 from protocols.watching import film, replay
 from protocols.trials import sweep
 
@@ -98,10 +98,40 @@ def test_a_tampered_footfall_and_a_changed_controller_are_named(fake_results, tm
   results = replay.Results(directory)
   item = next(replay.replay(results, replay.select(results.trials, "gaps", "scripted:zero",
                                                    level=0, trial_index=0)))
-  replayed_x = repr(item.result.footfalls[3].x)
+  replayed_x = repr(round(item.result.footfalls[3].x, 6))
   assert item.differences == (f"footfall 3 x: recorded '9.5', replayed {replayed_x!r}",)
   with pytest.raises(replay.Mismatch, match="has changed since the run: sha256 000000000000"):
     replay.check(item, results)
+
+
+def test_footfalls_replay_at_the_precision_they_were_recorded_with(fake_results, tmp_path):
+  # Rows written at full precision (before footfalls were recorded to 6
+  # decimals) replay; a cell rounded any other way does not.
+  directory = _copy(fake_results, tmp_path)
+  results = replay.Results(directory)
+  item = next(replay.replay(results, replay.select(results.trials, "gaps", "scripted:zero",
+                                                   level=0, trial_index=0)))
+  assert item.differences == ()
+  full = {(str(r["footfall_index"])): r for r in tables.footfall_rows(item.result, decimals=None)}
+  assert full["3"]["x"] != round(full["3"]["x"], 6)  # the test would test nothing
+
+  def old_format(row):
+    if (row["level_index"], row["trial_index"]) == ("0", "0"):
+      row["x"] = repr(full[row["footfall_index"]]["x"])
+  _rewrite(os.path.join(directory, "footfalls.csv"), old_format)
+  results = replay.Results(directory)
+  item = next(replay.replay(results, replay.select(results.trials, "gaps", "scripted:zero",
+                                                   level=0, trial_index=0)))
+  assert item.differences == ()
+
+  def five_places(row):
+    if (row["level_index"], row["trial_index"], row["footfall_index"]) == ("0", "0", "3"):
+      row["x"] = repr(round(full["3"]["x"], 5))
+  _rewrite(os.path.join(directory, "footfalls.csv"), five_places)
+  results = replay.Results(directory)
+  item = next(replay.replay(results, replay.select(results.trials, "gaps", "scripted:zero",
+                                                   level=0, trial_index=0)))
+  assert [d.split(":")[0] for d in item.differences] == ["footfall 3 x"]
 
 
 def test_trials_are_picked_by_outcome_level_and_count(fake_results):

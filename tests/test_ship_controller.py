@@ -144,7 +144,7 @@ def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
                      '--eval-episodes', '0', '--no-progress', '--samples', '384',
                      '--snapshot-every', '128', '--workdir', run] + TINY[len(RUN):]) == 0
   assert sorted(os.listdir(os.path.join(run, 'snapshots'))) == ['128.npz', '256.npz', '384.npz']
-  info = ship_controller.ship(run, out)
+  info = ship_controller.ship(run, out, snapshots_kept=3)
   root = composition.read_spec(out)['root']
   assert root['kind'] == 'residual' and root['base']['controller'] == os.path.join('..', 'base')
   assert root['base']['sha256'] == composition.checksum(base)
@@ -159,13 +159,17 @@ def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
   agents.load_controller(snapshot).act(cassie_suite_timestep())
   # Reshipping leaves a snapshot shipped before as it was (no new bytes to commit).
   written = os.stat(snapshot).st_mtime_ns
-  ship_controller.ship(run, out)
+  ship_controller.ship(run, out, snapshots_kept=3)
   assert os.stat(snapshot).st_mtime_ns == written
   # Shipped as its policy alone, the checkpoint is the final snapshot's bytes: one blob.
   policy = str(tmp_path / 'controllers' / 'policy')
   ship_controller.ship(run, policy, policy_only=True)
   assert (pathlib.Path(policy, 'checkpoint.npz').read_bytes()
           == pathlib.Path(policy, 'snapshots', '384.npz').read_bytes())
+  # By default the final snapshot alone ships: it costs no second blob.
+  assert sorted(os.listdir(os.path.join(policy, 'snapshots'))) == ['384.npz']
+  two = ship_controller.ship(run, str(tmp_path / 'controllers' / 'two'), snapshots_kept=2)
+  assert two['snapshots'] == [128, 384]
   assert agents.load_controller(policy).describe()['base']['kind'] == 'network'
   # The shipped directory is its run as of the checkpoint: a later session
   # copies it back and resumes.
@@ -186,7 +190,7 @@ def test_a_residual_with_a_command_offset_ships_with_it(tmp_path):
                      '--eval-episodes', '0', '--no-progress', '--samples', '256',
                      '--snapshot-every', '128', '--workdir', run, '--command-offset', '0.5',
                      '--command-offset-gain', '5'] + TINY[len(RUN):]) == 0
-  info = ship_controller.ship(run, out)
+  info = ship_controller.ship(run, out, snapshots_kept=2)
   offset = {'observation': 'command', 'index': 0, 'limit': 0.5, 'gain': 5.0}
   assert info['command_offset'] == offset
   assert 'offsetting the base\'s command[0] by up to 0.5 (gain 5)' in composition.read_spec(
@@ -232,3 +236,15 @@ def test_a_config_field_newer_than_the_first_stage_is_no_change_at_its_default()
   summary = ship_controller._stage_summary(  # pylint: disable=protected-access
       1, {'run': 'r', 'samples': 1, 'metadata': {'config': later}}, first)
   assert summary['config_changes'] == {'discount': 0.99, 'noise_correlation': 0.9}
+
+
+def test_a_bad_snapshot_count_is_refused_by_name(tmp_path):
+  import subprocess  # pylint: disable=import-outside-toplevel
+  import sys  # pylint: disable=import-outside-toplevel
+  for value in (['--snapshots', 'x'], ['--snapshots']):
+    done = subprocess.run([sys.executable, str(ROOT / 'tools' / 'ship_controller.py'),
+                           str(tmp_path / 'run'), str(tmp_path / 'out')] + value,
+                          capture_output=True, text=True, cwd=ROOT, check=False)
+    assert done.returncode == 2 and '--snapshots takes a count' in done.stderr
+    assert 'Traceback' not in done.stderr
+  assert not os.listdir(tmp_path)

@@ -92,3 +92,28 @@ def test_a_trial_row_with_stumbles_reads_back_with_its_types(tmp_path):
   assert (row["stumble_count"], row["first_stumble_time"], row["first_stumble_part"]) == (
       2, 0.4, "walker/left-shin-geom")
   assert row["outcome"] == result.ending.outcome and row["end_time"] == result.ending.time
+
+
+def test_footfall_times_and_lengths_are_written_to_six_decimals(tmp_path):
+  from protocols.trials import controllers, fake_world, procedures, trial  # pylint: disable=import-outside-toplevel
+  procedure = procedures.get("gaps", levels=2, trials=1)
+  result = trial.run_trial(fake_world.make_scene(procedure, 0), controllers.ZeroController(),
+                           procedure.trial(0, 0), procedure, "zero")
+  assert result.footfalls
+  measured = ("touchdown_time", "liftoff_time", "x", "y", "z", "toe_x", "toe_to_near_edge")
+  results = tables.Results(str(tmp_path))
+  results.open()
+  results.record(result)
+  written = list(results.footfalls.rows())
+  full = tables.footfall_rows(result, decimals=None)
+  assert len(written) == len(full) == len(result.footfalls)
+  assert any(repr(f["x"]) != w["x"] for f, w in zip(full, written))  # rounding did something
+  for cells, exact in zip(written, full):
+    for column in measured:
+      text = tables._text(round(exact[column], tables.FOOTFALL_DECIMALS))  # pylint: disable=protected-access
+      assert cells[column] == text
+      if text:  # '' is NaN
+        assert abs(float(cells[column]) - exact[column]) <= 5e-7
+    # Keys and labels are as they were.
+    for column in ("difficulty", "foot", "label", "steps_from_edge", "footfall_index"):
+      assert cells[column] == tables._text(exact[column])  # pylint: disable=protected-access

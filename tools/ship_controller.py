@@ -3,6 +3,7 @@
   python tools/ship_controller.py runs/blind controllers/blind
   python tools/ship_controller.py runs/visual_multi controllers/visual_multi
   python tools/ship_controller.py --policy-only runs/visual_multi controllers/visual_multi
+  python tools/ship_controller.py --policy-only --snapshots 4 runs/visual_multi controllers/visual_multi
   python tools/ship_controller.py --standing runs/blind controllers/blind
   python tools/ship_controller.py --turning runs/stage28 controllers/blind
   python tools/ship_controller.py --heading-hold controllers/blind
@@ -28,7 +29,9 @@ a sixth of a visual checkpoint: the critic and Adam's moments stay in RUN),
 for a controller whose training will not go on from the shipment; its
 metadata says so, and `agents.train --resume` refuses it by name. Where the
 final snapshot is shipped too, the checkpoint is that snapshot's bytes, so a
-reship adds one blob for both.
+reship adds one blob for both. The final snapshot is the one shipped by
+default; `--snapshots N` ships N, evenly spread (for
+`protocols.trajectory`), and 0 none.
 
 `--standing RUN DIR` instead puts RUN's checkpoint beside DIR's walker as
 its standing skill (a stand_walk part, `agents/controllers/standing.py`); a walking
@@ -61,9 +64,11 @@ WALKER_FILE = "checkpoint.npz"
 POLICY_PREFIXES = ("params/actor/", "normalizer/")
 # metadata['training_state'] of a policy-only shipment (agents.training.trainer reads it).
 POLICY_ONLY_NOTE = "dropped when shipped: resume from the run that trained it"
-# Snapshots copied beside a shipped controller (for developmental
-# trajectories); the run keeps them all.
-SNAPSHOTS_KEPT = 4
+# Snapshots copied beside a shipped controller by default: the final one,
+# which a policy-only checkpoint shares its blob with, so it costs nothing.
+# Each more is a policy's 0.88 MB in history for good (`--snapshots N` for a
+# developmental trajectory); the run keeps them all.
+SNAPSHOTS_KEPT = 1
 
 STAGE_FIELDS = ("stage", "run", "total_samples")
 
@@ -171,9 +176,10 @@ def _write_walker(source, target, policy_only, final_snapshot):
   write_policy(source, target, final_snapshot if os.path.exists(final_snapshot) else None)
 
 
-def ship(run_dir, out_dir, policy_only=False):
+def ship(run_dir, out_dir, policy_only=False, snapshots_kept=SNAPSHOTS_KEPT):
   """Ships RUN as DIR (see the module docstring); `policy_only` drops the
-  critic and Adam's state from the shipped checkpoint."""
+  critic and Adam's state from the shipped checkpoint; `snapshots_kept` of
+  the run's snapshots go beside it, evenly spread, the last included."""
   source = os.path.join(run_dir, "checkpoint.npz")
   metadata = checkpoint.read_metadata(source)  # raises on a bad file, naming it
   os.makedirs(out_dir, exist_ok=True)
@@ -190,7 +196,7 @@ def ship(run_dir, out_dir, policy_only=False):
   stages = lineage(source, shipped_stages, shipped_sha256)
   target = os.path.join(out_dir, WALKER_FILE)
   # Snapshots first: a policy-only walker is the final one's bytes.
-  snapshots = _ship_snapshots(run_dir, out_dir, metadata["samples"])
+  snapshots = _ship_snapshots(run_dir, out_dir, metadata["samples"], snapshots_kept)
   final_snapshot = os.path.join(out_dir, trainer.SNAPSHOT_DIR, f"{metadata['samples']}.npz")
   _write_walker(source, target, policy_only, final_snapshot)
   _write_composition(out_dir, metadata)
@@ -281,7 +287,9 @@ def _ship_snapshots(run_dir, out_dir, samples, keep=SNAPSHOTS_KEPT):
     return []
   counts = sorted(int(name[:-4]) for name in os.listdir(source)
                   if name.endswith(".npz") and name[:-4].isdigit() and int(name[:-4]) <= samples)
-  if len(counts) > keep:
+  if keep <= 1:
+    counts = counts[-keep:] if keep else []
+  elif len(counts) > keep:
     step = (len(counts) - 1) / (keep - 1)
     counts = sorted({counts[round(i * step)] for i in range(keep)})
   target = os.path.join(out_dir, trainer.SNAPSHOT_DIR)
@@ -417,9 +425,18 @@ if __name__ == "__main__":
     sys.exit(0)
   policy_only = "--policy-only" in sys.argv[1:]
   arguments = [a for a in sys.argv[1:] if a != "--policy-only"]
+  kept = SNAPSHOTS_KEPT
+  if "--snapshots" in arguments:
+    at = arguments.index("--snapshots")
+    value = arguments[at + 1] if at + 1 < len(arguments) else ""
+    if not value.isdigit():
+      print(f"--snapshots takes a count of snapshots (0 or more), not {value!r}",
+            file=sys.stderr)
+      sys.exit(2)
+    kept, arguments = int(value), arguments[:at] + arguments[at + 2:]
   if len(arguments) != 2:
     sys.exit(__doc__)
-  info = ship(*arguments, policy_only=policy_only)
+  info = ship(*arguments, policy_only=policy_only, snapshots_kept=kept)
   print(f"shipped {info['task']}: {info['total_samples']} samples in {len(info['stages'])} "
         f"stage(s); last stage {info['samples']} samples, {info['iterations']} iterations, "
         f"{info['wall_time_hours']} h")

@@ -1,13 +1,37 @@
-"""The learning-curve PNG beside a run's metrics CSV."""
+"""The learning-curve PNG beside a run's metrics CSV, and the one way the
+project writes a figure (`save_figure`)."""
 
+import io
 import math
 
 import matplotlib
 
 matplotlib.use('Agg')  # No display on training machines.
 import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
+from PIL import Image  # pylint: disable=g-import-not-at-top
 
 from agents.training import loggers
+
+# Colours a PNG keeps. A plot holds a few dozen colours and their
+# anti-aliased blends; a palette of 256 draws it as the RGBA file does, in
+# a third of the bytes (study/figure.png: 1.16 -> 0.34 MB), and every
+# redrawn figure stays in the repository's history.
+PNG_COLOURS = 256
+
+
+def save_figure(figure, path: str, dpi: int) -> None:
+  """Writes `figure` to `path` in the format its extension names; a PNG as a
+  256-colour palette image, the same bytes for the same figure."""
+  if not path.endswith('.png'):
+    figure.savefig(path, dpi=dpi)
+    return
+  buffer = io.BytesIO()
+  figure.savefig(buffer, format='png', dpi=dpi)
+  buffer.seek(0)
+  with Image.open(buffer) as image:
+    palette = image.convert('RGB').quantize(colors=PNG_COLOURS,
+                                            method=Image.Quantize.FASTOCTREE)
+  palette.save(path, format='PNG', optimize=True, dpi=(dpi, dpi))
 
 
 def _column(rows, name):
@@ -44,7 +68,7 @@ def plot_learning_curve(csv_path: str, png_path: str, title: str = '',
   axes[-1].set_xlabel('samples (control steps)')
   axes[0].set_title(title or 'learning curve')
   figure.tight_layout()
-  figure.savefig(png_path, dpi=100)
+  save_figure(figure, png_path, dpi=100)
   plt.close(figure)
 
 
@@ -97,6 +121,6 @@ def plot_success_curve(episodes_path: str, png_path: str, title: str = '',
   axes[0, 0].set_title(title or 'training crossings')
   axes[-1, 0].set_xlabel('samples (control steps)')
   figure.tight_layout()
-  figure.savefig(png_path, dpi=100)
+  save_figure(figure, png_path, dpi=100)
   plt.close(figure)
   return True

@@ -51,6 +51,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 import numpy as np  # pylint: disable=wrong-import-position
 
+from agents.training import plotting  # pylint: disable=wrong-import-position
 from protocols.trials import (  # pylint: disable=wrong-import-position
     geometry, measures, outcomes, procedures, quest, staircase, tables)
 from protocols.analysis import psychometric
@@ -353,7 +354,7 @@ def draw(path, results):
   figure.legend(styles_lib.handles(styles, controller_names, marker=True), controller_names,
                 loc="outside lower center", frameon=False, fontsize=11,
                 ncol=styles_lib.legend_columns(controller_names, width, 11))
-  figure.savefig(path, dpi=130)
+  plotting.save_figure(figure, path, dpi=130)
   plt.close(figure)
 
 

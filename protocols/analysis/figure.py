@@ -31,6 +31,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 import numpy as np  # pylint: disable=wrong-import-position
 
+from agents.training import plotting  # pylint: disable=wrong-import-position
 from protocols.trials import measures, tables  # pylint: disable=wrong-import-position
 from protocols.analysis import styles as styles_lib  # pylint: disable=wrong-import-position
 
@@ -182,7 +183,7 @@ def draw(directory, formats=("png", "pdf"), controllers=None, name="figure"):
   paths = []
   for extension in formats:
     path = os.path.join(directory, f"{name}.{extension}")
-    figure.savefig(path, dpi=150)
+    plotting.save_figure(figure, path, dpi=150)
     paths.append(path)
   plt.close(figure)
   return paths

@@ -54,6 +54,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 
 # pylint: disable=wrong-import-position
+from agents.training import plotting  # pylint: disable=wrong-import-position
 from protocols.analysis import analyze
 from protocols.trials import procedures, staircase, tables
 from protocols.analysis import styles as styles_lib
@@ -282,7 +283,7 @@ def draw(path, rows, title=""):
                "triangles: beyond the range tested; x: budget spent)", fontsize=8)
   ax.legend(fontsize=8, loc="upper left")
   figure.tight_layout()
-  figure.savefig(path, dpi=130)
+  plotting.save_figure(figure, path, dpi=130)
   plt.close(figure)
 
 

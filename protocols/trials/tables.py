@@ -33,6 +33,11 @@ FOOTFALL_COLUMNS = (
     "trial_index", "footfall_index", "foot", "initial", "touchdown_time", "liftoff_time",
     "x", "y", "z", "toe_x", "toe_to_near_edge", "walkway_margin", "surface", "label",
     "steps_from_edge")
+# footfalls.csv's times and lengths: microseconds and micrometres. Full
+# precision was 17 digits of simulation noise, half of a packed part's bytes
+# (visual_multi's study part: 1.79 -> 0.91 MB); rows written before
+# session 19 keep it, and replay accepts either (protocols/watching/replay.py).
+FOOTFALL_DECIMALS = 6
 KEY_COLUMNS = ("procedure", "apparatus", "levels", "level_index", "controller", "trial_index")
 # footfalls.csv's committed form, one gzip per controller (protocols.pack).
 PACKED_FOOTFALLS = "footfalls"
@@ -98,18 +103,27 @@ def trial_row(result):
   return row
 
 
-def footfall_rows(result):
-  """The footfalls.csv rows (dicts) of a trial.TrialResult."""
+def _rounded(value, decimals):
+  if decimals is None or not isinstance(value, (float, np.floating)):
+    return value
+  return round(float(value), decimals)
+
+
+def footfall_rows(result, decimals=FOOTFALL_DECIMALS):
+  """The footfalls.csv rows (dicts) of a trial.TrialResult: times (s) and
+  lengths (m) to `decimals` places (None: full precision)."""
   spec = result.spec
   rows = []
   for i, f in enumerate(result.footfalls):
+    measured = dict(
+        touchdown_time=f.touchdown_time, liftoff_time=f.liftoff_time, x=f.x, y=f.y, z=f.z,
+        toe_x=f.toe_x, toe_to_near_edge=f.toe_x - result.apparatus.near_edge_x,
+        walkway_margin=result.apparatus.walkway_margin(f.y))
     rows.append(dict(
         procedure=spec.procedure, apparatus=spec.apparatus, levels=spec.num_levels,
         level_index=spec.level_index, difficulty=spec.difficulty, controller=result.controller,
         trial_index=spec.trial_index, footfall_index=i, foot=f.foot, initial=f.initial,
-        touchdown_time=f.touchdown_time, liftoff_time=f.liftoff_time, x=f.x, y=f.y, z=f.z,
-        toe_x=f.toe_x, toe_to_near_edge=f.toe_x - result.apparatus.near_edge_x,
-        walkway_margin=result.apparatus.walkway_margin(f.y),
+        **{name: _rounded(value, decimals) for name, value in measured.items()},
         surface=f.surface, label=f.label, steps_from_edge=f.steps_from_edge))
   return rows
 

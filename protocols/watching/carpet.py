@@ -35,6 +35,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 import numpy as np  # pylint: disable=wrong-import-position
 
+from agents.training import plotting  # pylint: disable=wrong-import-position
 from protocols.trials import procedures  # pylint: disable=wrong-import-position
 
 FEET_COLOURS = {"left": "#1f77b4", "right": "#d62728"}
@@ -199,7 +200,7 @@ def draw(path, points, shape, title="", one_trial=False):
   ax.set_title(title, fontsize=9)
   ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
   figure.tight_layout()
-  figure.savefig(path, dpi=150)
+  plotting.save_figure(figure, path, dpi=150)
   plt.close(figure)
   return path
 

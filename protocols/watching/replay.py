@@ -12,7 +12,8 @@ replication seed, as the run made it), the controller's source (manifest.json) a
 scene backend the run used (manifest.json; --backend overrides). It is run
 again through protocols.trials.trial.run_trial and its trials.csv row and
 footfalls.csv rows, written as text the way the tables write them, must
-equal the recorded ones exactly; a difference is an error naming the fields
+equal the recorded ones exactly (footfall times and lengths at the precision
+they were recorded with: 6 decimals, or full before session 19); a difference is an error naming the fields
 (exit status 1), with what could explain it (the controller's checksum or
 the code version differing from the manifest's).
 
@@ -184,10 +185,13 @@ def differences(result, trial_row, footfall_rows):
   new_rows = tables.footfall_rows(result)
   if len(new_rows) != len(footfall_rows):
     found.append(f"footfalls: recorded {len(footfall_rows)}, replayed {len(new_rows)}")
-  for index, (old, new) in enumerate(zip(footfall_rows, new_rows)):
+  # Rows written before tables.FOOTFALL_DECIMALS hold full precision: a cell
+  # matches at the precision it was written with, and no other.
+  full_rows = tables.footfall_rows(result, decimals=None)
+  for index, (old, new, full) in enumerate(zip(footfall_rows, new_rows, full_rows)):
     for column in tables.FOOTFALL_COLUMNS:
       mine = text(new[column])
-      if old.get(column) != mine:
+      if old.get(column) not in (mine, text(full[column])):
         found.append(f"footfall {index} {column}: recorded {old.get(column)!r}, "
                      f"replayed {mine!r}")
   return found

@@ -104,7 +104,7 @@ def test_a_tampered_footfall_and_a_changed_controller_are_named(fake_results, tm
     replay.check(item, results)
 
 
-def test_footfalls_replay_at_the_precision_they_were_recorded_with(fake_results, tmp_path):
+def test_measurements_replay_at_the_precision_they_were_recorded_with(fake_results, tmp_path):
   # Rows written at full precision (before footfalls were recorded to 6
   # decimals) replay; a cell rounded any other way does not.
   directory = _copy(fake_results, tmp_path)
@@ -119,6 +119,13 @@ def test_footfalls_replay_at_the_precision_they_were_recorded_with(fake_results,
     if (row["level_index"], row["trial_index"]) == ("0", "0"):
       row["x"] = repr(full[row["footfall_index"]]["x"])
   _rewrite(os.path.join(directory, "footfalls.csv"), old_format)
+  full_trial = tables.trial_row(item.result, decimals=None)
+  assert full_trial["end_x"] != round(full_trial["end_x"], 6)
+
+  def old_trial(row):
+    if (row["level_index"], row["trial_index"]) == ("0", "0"):
+      row["end_x"] = repr(full_trial["end_x"])
+  _rewrite(os.path.join(directory, "trials.csv"), old_trial)
   results = replay.Results(directory)
   item = next(replay.replay(results, replay.select(results.trials, "gaps", "scripted:zero",
                                                    level=0, trial_index=0)))

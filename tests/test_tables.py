@@ -110,10 +110,26 @@ def test_footfall_times_and_lengths_are_written_to_six_decimals(tmp_path):
   assert any(repr(f["x"]) != w["x"] for f, w in zip(full, written))  # rounding did something
   for cells, exact in zip(written, full):
     for column in measured:
-      text = tables._text(round(exact[column], tables.FOOTFALL_DECIMALS))  # pylint: disable=protected-access
+      text = tables._text(round(exact[column], tables.MEASURED_DECIMALS))  # pylint: disable=protected-access
       assert cells[column] == text
       if text:  # '' is NaN
         assert abs(float(cells[column]) - exact[column]) <= 5e-7
     # Keys and labels are as they were.
     for column in ("difficulty", "foot", "label", "steps_from_edge", "footfall_index"):
       assert cells[column] == tables._text(exact[column])  # pylint: disable=protected-access
+
+
+def test_a_trials_measurements_are_written_to_six_decimals_and_its_own_values_in_full():
+  from protocols.trials import controllers, fake_world, procedures, trial  # pylint: disable=import-outside-toplevel
+  procedure = procedures.get("gaps", levels=2, trials=1)
+  result = trial.run_trial(fake_world.make_scene(procedure, 0), controllers.ZeroController(),
+                           procedure.trial(1, 0), procedure, "zero")
+  row, full = tables.trial_row(result), tables.trial_row(result, decimals=None)
+  assert any(row[c] != full[c] for c in tables.MEASURED_TRIAL_COLUMNS
+             if isinstance(full[c], float) and full[c] == full[c])  # rounding did something
+  for column in tables.TRIAL_COLUMNS:
+    if column in tables.MEASURED_TRIAL_COLUMNS and isinstance(full[column], float):
+      assert tables._text(row[column]) == tables._text(round(full[column], 6))  # pylint: disable=protected-access
+    else:
+      assert row[column] == full[column], column  # the trial's spec, outcome and counts
+  assert full["start_distance"] == result.spec.start_distance

@@ -33,11 +33,14 @@ FOOTFALL_COLUMNS = (
     "trial_index", "footfall_index", "foot", "initial", "touchdown_time", "liftoff_time",
     "x", "y", "z", "toe_x", "toe_to_near_edge", "walkway_margin", "surface", "label",
     "steps_from_edge")
-# footfalls.csv's times and lengths: microseconds and micrometres. Full
-# precision was 17 digits of simulation noise, half of a packed part's bytes
-# (visual_multi's study part: 1.79 -> 0.91 MB); rows written before
-# session 19 keep it, and replay accepts either (protocols/watching/replay.py).
-FOOTFALL_DECIMALS = 6
+# Measured times and lengths, in both tables: microseconds and micrometres.
+# Full precision was 17 digits of simulation noise, half of a packed part's
+# bytes (visual_multi's study footfalls: 1.79 -> 0.91 MB; its trials.csv
+# rows 216 -> 107 kB compressed); rows written before session 19 keep it,
+# and replay accepts either (protocols/watching/replay.py).
+MEASURED_DECIMALS = 6
+MEASURED_TRIAL_COLUMNS = ("end_time", "end_x", "end_y", "end_z",
+                          "first_stumble_time") + measures.COLUMNS
 KEY_COLUMNS = ("procedure", "apparatus", "levels", "level_index", "controller", "trial_index")
 # footfalls.csv's committed form, one gzip per controller (protocols.pack).
 PACKED_FOOTFALLS = "footfalls"
@@ -83,8 +86,10 @@ def row_key(row):
   return tuple(_text(row[c]) for c in KEY_COLUMNS)
 
 
-def trial_row(result):
-  """The trials.csv row (dict) of a trial.TrialResult."""
+def trial_row(result, decimals=MEASURED_DECIMALS):
+  """The trials.csv row (dict) of a trial.TrialResult: its measurements (the
+  end's time and place, the first stumble's time, the measures) to
+  `decimals` places (None: full precision); the trial's own values in full."""
   spec, ending, apparatus = result.spec, result.ending, result.apparatus
   row = dict(
       procedure=spec.procedure, apparatus=spec.apparatus, levels=spec.num_levels,
@@ -100,6 +105,8 @@ def trial_row(result):
   row.update(stumble_count=stumbles.count, first_stumble_time=stumbles.first_time,
              first_stumble_part=stumbles.first_part)
   row.update(result.measures)
+  for column in MEASURED_TRIAL_COLUMNS:
+    row[column] = _rounded(row[column], decimals)
   return row
 
 
@@ -109,7 +116,7 @@ def _rounded(value, decimals):
   return round(float(value), decimals)
 
 
-def footfall_rows(result, decimals=FOOTFALL_DECIMALS):
+def footfall_rows(result, decimals=MEASURED_DECIMALS):
   """The footfalls.csv rows (dicts) of a trial.TrialResult: times (s) and
   lengths (m) to `decimals` places (None: full precision)."""
   spec = result.spec

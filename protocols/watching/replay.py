@@ -12,7 +12,7 @@ replication seed, as the run made it), the controller's source (manifest.json) a
 scene backend the run used (manifest.json; --backend overrides). It is run
 again through protocols.trials.trial.run_trial and its trials.csv row and
 footfalls.csv rows, written as text the way the tables write them, must
-equal the recorded ones exactly (footfall times and lengths at the precision
+equal the recorded ones exactly (measured times and lengths at the precision
 they were recorded with: 6 decimals, or full before session 19); a difference is an error naming the fields
 (exit status 1), with what could explain it (the controller's checksum or
 the code version differing from the manifest's).
@@ -177,16 +177,16 @@ def differences(result, trial_row, footfall_rows):
   Returns a list of 'field: recorded ..., replayed ...' lines (empty: equal)."""
   text = tables._text  # pylint: disable=protected-access  # the one way cells are written
   found = []
-  replayed = tables.trial_row(result)
+  # Rows written before tables.MEASURED_DECIMALS hold full precision: a cell
+  # matches at the precision it was written with, and no other.
+  replayed, full = tables.trial_row(result), tables.trial_row(result, decimals=None)
   for column in tables.TRIAL_COLUMNS:
     mine = text(replayed[column])
-    if trial_row.get(column) != mine:
+    if trial_row.get(column) not in (mine, text(full[column])):
       found.append(f"{column}: recorded {trial_row.get(column)!r}, replayed {mine!r}")
   new_rows = tables.footfall_rows(result)
   if len(new_rows) != len(footfall_rows):
     found.append(f"footfalls: recorded {len(footfall_rows)}, replayed {len(new_rows)}")
-  # Rows written before tables.FOOTFALL_DECIMALS hold full precision: a cell
-  # matches at the precision it was written with, and no other.
   full_rows = tables.footfall_rows(result, decimals=None)
   for index, (old, new, full) in enumerate(zip(footfall_rows, new_rows, full_rows)):
     for column in tables.FOOTFALL_COLUMNS:

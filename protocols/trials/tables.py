@@ -35,7 +35,7 @@ FOOTFALL_COLUMNS = (
     "steps_from_edge")
 # Measured times and lengths, in both tables: microseconds and micrometres.
 # Full precision was 17 digits of simulation noise, half of a packed part's
-# bytes (visual_multi's study footfalls: 1.79 -> 0.91 MB; its trials.csv
+# bytes (visual_multi's study footfalls: 1.79 -> 0.92 MB; its trials.csv
 # rows 216 -> 107 kB compressed); rows written before session 19 keep it,
 # and replay accepts either (protocols/watching/replay.py).
 MEASURED_DECIMALS = 6

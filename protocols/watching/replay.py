@@ -13,9 +13,10 @@ scene backend the run used (manifest.json; --backend overrides). It is run
 again through protocols.trials.trial.run_trial and its trials.csv row and
 footfalls.csv rows, written as text the way the tables write them, must
 equal the recorded ones exactly (measured times and lengths at the precision
-they were recorded with: 6 decimals, or full before session 19); a difference is an error naming the fields
-(exit status 1), with what could explain it (the controller's checksum or
-the code version differing from the manifest's).
+they were recorded with: 6 decimals, or full before session 19); a
+difference is an error naming the fields (exit status 1), with what could
+explain it (the controller's checksum or the code version differing from
+the manifest's).
 
 --video and --filmstrip film the replay from a fixed side camera looking
 along +y, offscreen: with MUJOCO_GL unset, through OSMesa (software; Debian:

@@ -2,7 +2,7 @@
 
 The one executor of the project: training's environment blocks and rollout
 workers and protocols' trial workers all run on it. A worker is an object
-that `make(*args)` builds in its own process (a spawned process, or a Ray
+that `make(*args)` builds in its own process (a process forked from a fork server, or a Ray
 actor on this machine or a cluster); the driver calls its methods, in one
 of two ways:
   - `call_all(method, payloads)`, in lockstep: payload i goes to worker i,
@@ -26,6 +26,7 @@ import contextlib
 import multiprocessing
 import multiprocessing.connection
 import os
+import sys
 import traceback
 from typing import Callable, Optional, Sequence
 
@@ -44,15 +45,62 @@ def default_num_workers() -> int:
     return os.cpu_count() or 1
 
 
-def _die_with_parent(parent):
-  """Asks Linux to kill this worker if the driver dies (even by kill -9)."""
+# What a fork server imports once, so that each worker forked from it starts
+# in ~0.03 s instead of importing them again (2.4-3.4 s a worker, spawned).
+# None of them starts JAX's backend at import (tests/test_executor.py), and
+# no fork happens in a process that has one.
+PRELOAD = ('numpy', 'jax', 'mujoco', 'dm_control.composer', 'cassie_suite',
+           'agents.ppo.agent')
+
+
+# Settings that modules read when they are imported (thread counts, JAX's
+# and XLA's options, MuJoCo's GL, the import path). A fork server keeps those
+# it started with, so a driver that has changed any since gets spawned
+# workers, which import under the new ones.
+_IMPORT_SETTINGS = ('JAX_', 'XLA_', 'MUJOCO_', 'OMP_', 'MKL_', 'OPENBLAS_', 'PYTHON')
+_server_started_with = []  # [the settings the fork server started with]
+
+
+def _import_state():
+  settings = sorted((k, v) for k, v in os.environ.items() if k.startswith(_IMPORT_SETTINGS))
+  return tuple(settings), tuple(sys.path)
+
+
+def _context(make):
+  """Forked from a fork server that has imported PRELOAD and the first
+  worker's module, where the platform has one and the import settings are
+  still the server's; else spawned."""
+  if 'forkserver' not in multiprocessing.get_all_start_methods():
+    return multiprocessing.get_context('spawn')
+  if not _server_started_with:
+    _server_started_with.append(_import_state())
+    multiprocessing.get_context('forkserver').set_forkserver_preload(
+        list(PRELOAD) + [make.__module__])  # read when the first worker starts it
+  elif _server_started_with[0] != _import_state():
+    return multiprocessing.get_context('spawn')
+  return multiprocessing.get_context('forkserver')
+
+
+def _alive(pid):
+  try:
+    os.kill(pid, 0)
+    return True
+  except ProcessLookupError:
+    return False
+  except PermissionError:
+    return True
+
+
+def _die_with_parent(driver):
+  """Asks Linux to kill this worker if its parent dies (even by kill -9): the
+  driver, or the fork server, which ends with the driver."""
   try:
     import ctypes  # pylint: disable=import-outside-toplevel
     import signal  # pylint: disable=import-outside-toplevel
     ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
   except (OSError, AttributeError):
-    pass  # not Linux: the parent check between calls still stops the worker
-  if os.getppid() != parent:
+    pass  # not Linux: the driver check between calls still stops the worker
+  if not _alive(driver):
     os._exit(1)
 
 
@@ -82,8 +130,12 @@ def _answer(function, refuse):
     return ('error', traceback.format_exc())
 
 
-def _serve(connection, make, args, parent, refuse):
-  """A worker process: builds its worker, then answers the driver's calls."""
+def _serve(connection, make, args, parent, refuse, environment):
+  """A worker process: builds its worker, then answers the driver's calls.
+  It takes the driver's environment as it is now: a fork server keeps the
+  one it started with."""
+  os.environ.clear()
+  os.environ.update(environment)
   ray_runtime.single_thread_environment()
   _die_with_parent(parent)
   try:
@@ -95,7 +147,7 @@ def _serve(connection, make, args, parent, refuse):
         close = getattr(worker, 'close', None)
         connection.send(_answer(close if callable(close) else (lambda: None), refuse))
         return
-      if os.getppid() != parent:
+      if not _alive(parent):
         os._exit(1)
       _, method, payload = message
       connection.send(_answer(lambda: getattr(worker, method)(*payload), refuse))
@@ -106,20 +158,22 @@ def _serve(connection, make, args, parent, refuse):
 class Processes:
   """Workers as spawned processes on this machine, one pipe each.
 
-  Spawned, not forked: a process that has run JAX must not be forked.
+  Forked from a fork server (`_context`), never from the driver: a process
+  that has run JAX must not be forked, and the server has not.
   """
 
   def __init__(self, make: Callable, args_per_worker: Sequence[tuple], name: str,
                refuse: tuple = ()):
     self.name = name
     self._refuse = tuple(refuse)  # () catches nothing: every error is a RuntimeError
-    context = multiprocessing.get_context('spawn')
     self._connections, self._processes = [], []
-    with _single_thread_children():
+    with _single_thread_children():  # the fork server, started by the first, has them too
+      context = _context(make)
       for args in args_per_worker:
         parent, child = context.Pipe()
         process = context.Process(target=_serve, daemon=True,
-                                  args=(child, make, tuple(args), os.getpid(), self._refuse))
+                                  args=(child, make, tuple(args), os.getpid(), self._refuse,
+                                        dict(os.environ)))
         process.start()
         child.close()
         self._connections.append(parent)

@@ -34,9 +34,18 @@ def import_ray():
 
 
 def single_thread_environment():
-  """Applies SINGLE_THREAD_ENV to this process (call before JAX is imported)."""
+  """Applies SINGLE_THREAD_ENV to this process (call before JAX starts its
+  backend). A variable already set is kept, but XLA_FLAGS is a list: the
+  one-thread flags it lacks are added to what it holds (the tests' own level
+  flag, a user's dump flags), so that a set XLA_FLAGS never turns them off."""
   for name, value in SINGLE_THREAD_ENV.items():
-    os.environ.setdefault(name, value)
+    if name == 'XLA_FLAGS' and os.environ.get(name):
+      held = os.environ[name].split()
+      names = {flag.split('=')[0] for flag in held}
+      missing = [flag for flag in value.split() if flag.split('=')[0] not in names]
+      os.environ[name] = ' '.join(held + missing)
+    else:
+      os.environ.setdefault(name, value)
 
 
 def enter_driver_directory(path: str) -> None:

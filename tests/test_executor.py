@@ -1,10 +1,15 @@
 """agents.executor: lockstep and streamed calls on local worker processes."""
+import json
 import os
+import subprocess
+import sys
 
 import pytest
 
 from agents import executor
 import executor_toys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 @pytest.fixture(scope="module")
@@ -75,3 +80,44 @@ def test_workers_start_with_one_thread_and_the_drivers_environment_is_kept(monke
     assert pool.call_all("started_with", [("OMP_NUM_THREADS",)]) == ["1"]
     assert pool.call_all("started_with", [("MKL_NUM_THREADS",)]) == ["7"]  # set: kept
   assert "OMP_NUM_THREADS" not in os.environ and os.environ["MKL_NUM_THREADS"] == "7"
+
+
+def _scenario(name):
+  """Runs executor_toys.SCENARIO in a fresh driver (the fork server is per
+  driver, started by its first pool); what it printed, as JSON."""
+  here = os.path.dirname(os.path.abspath(__file__))
+  env = dict(os.environ, PYTHONPATH=os.pathsep.join([here, ROOT, os.environ.get("PYTHONPATH", "")]))
+  env.pop("OPENBLAS_NUM_THREADS", None)
+  done = subprocess.run([sys.executable, "-c", f"import executor_toys; executor_toys.{name}()"],
+                        capture_output=True, text=True, check=False, cwd=here, env=env)
+  assert done.returncode == 0, done.stderr[-3000:]
+  return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_workers_fork_from_a_server_and_take_the_drivers_environment_as_it_is_now():
+  seen = _scenario("fork_scenario")
+  # Forked from one fork server, not from the driver (which has run JAX).
+  assert seen["first"][0] == seen["first"][1] == seen["later"] != seen["driver"]
+  assert seen["mark"] == "now"  # set after the server started, read at call time
+  assert seen["backend_before"] is False
+  # Thread counts are read when numpy loads, and the server's numpy has the
+  # old one: after a change, workers are spawned and import under the new one.
+  assert seen["spawned_parent"] == seen["driver"]
+  assert seen["spawned_imported_with"] == "3"
+
+
+def test_the_preloaded_modules_start_no_jax_backend():
+  # The fork server imports them; a process with a backend must not fork.
+  script = ("import importlib; from agents import executor; "
+            "[importlib.import_module(m) for m in executor.PRELOAD]; "
+            "from jax._src import xla_bridge; print(bool(xla_bridge._backends))")
+  done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                        check=False, cwd=ROOT)
+  assert done.returncode == 0, done.stderr[-2000:]
+  assert done.stdout.split()[-1] == "False"
+
+
+def test_log_2pi_is_the_float32_value_the_controllers_were_trained_with():
+  import jax.numpy as jnp  # pylint: disable=import-outside-toplevel
+  from agents.ppo import losses  # pylint: disable=import-outside-toplevel
+  assert losses._LOG_2PI == float(jnp.log(2 * jnp.pi))  # pylint: disable=protected-access

@@ -6,7 +6,11 @@ import jax
 import jax.numpy as jnp
 import rlax
 
-_LOG_2PI = float(jnp.log(2 * jnp.pi))
+# log(2 pi) as float32 arithmetic gives it (float(jnp.log(2 * jnp.pi)), the
+# value every shipped controller was trained with), written out: computing it
+# here would start JAX's backend at import, and worker processes are forked
+# from a server that has imported this module but must hold no JAX threads.
+_LOG_2PI = 1.8378770351409912
 
 
 def gaussian_log_prob(action, mean, log_std):

@@ -121,3 +121,19 @@ def test_log_2pi_is_the_float32_value_the_controllers_were_trained_with():
   import jax.numpy as jnp  # pylint: disable=import-outside-toplevel
   from agents.ppo import losses  # pylint: disable=import-outside-toplevel
   assert losses._LOG_2PI == float(jnp.log(2 * jnp.pi))  # pylint: disable=protected-access
+
+
+def test_the_one_thread_xla_flags_join_an_xla_flags_already_set(monkeypatch):
+  from agents import ray_runtime  # pylint: disable=import-outside-toplevel
+  monkeypatch.setenv("XLA_FLAGS", "--xla_backend_optimization_level=0")
+  ray_runtime.single_thread_environment()
+  assert os.environ["XLA_FLAGS"].split() == [
+      "--xla_backend_optimization_level=0", "--xla_cpu_multi_thread_eigen=false",
+      "intra_op_parallelism_threads=1"]
+  monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=true")  # the user's choice stays
+  ray_runtime.single_thread_environment()
+  assert os.environ["XLA_FLAGS"].split() == [
+      "--xla_cpu_multi_thread_eigen=true", "intra_op_parallelism_threads=1"]
+  monkeypatch.delenv("XLA_FLAGS")
+  ray_runtime.single_thread_environment()
+  assert os.environ["XLA_FLAGS"] == ray_runtime.SINGLE_THREAD_ENV["XLA_FLAGS"]

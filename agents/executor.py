@@ -130,14 +130,14 @@ def _answer(function, refuse):
     return ('error', traceback.format_exc())
 
 
-def _serve(connection, make, args, parent, refuse, environment):
+def _serve(connection, make, args, driver, refuse, environment):
   """A worker process: builds its worker, then answers the driver's calls.
   It takes the driver's environment as it is now: a fork server keeps the
   one it started with."""
   os.environ.clear()
   os.environ.update(environment)
   ray_runtime.single_thread_environment()
-  _die_with_parent(parent)
+  _die_with_parent(driver)
   try:
     status, worker = _answer(lambda: make(*args), refuse)
     connection.send((status, None if status == 'ok' else worker))
@@ -147,7 +147,7 @@ def _serve(connection, make, args, parent, refuse, environment):
         close = getattr(worker, 'close', None)
         connection.send(_answer(close if callable(close) else (lambda: None), refuse))
         return
-      if not _alive(parent):
+      if not _alive(driver):
         os._exit(1)
       _, method, payload = message
       connection.send(_answer(lambda: getattr(worker, method)(*payload), refuse))
@@ -156,7 +156,7 @@ def _serve(connection, make, args, parent, refuse, environment):
 
 
 class Processes:
-  """Workers as spawned processes on this machine, one pipe each.
+  """Workers as processes on this machine, one pipe each.
 
   Forked from a fork server (`_context`), never from the driver: a process
   that has run JAX must not be forked, and the server has not.

@@ -170,6 +170,14 @@ def test_a_residual_run_ships_as_a_residual_on_its_base(tmp_path):
   assert sorted(os.listdir(os.path.join(policy, 'snapshots'))) == ['384.npz']
   two = ship_controller.ship(run, str(tmp_path / 'controllers' / 'two'), snapshots_kept=2)
   assert two['snapshots'] == [128, 384]
+  # A run whose last snapshot came before its checkpoint ships none by
+  # default (that earlier policy would be a second blob no result names);
+  # asked for, one is the last.
+  os.remove(os.path.join(run, 'snapshots', '384.npz'))
+  early = str(tmp_path / 'controllers' / 'early')
+  assert ship_controller.ship(run, early, policy_only=True)['snapshots'] == []
+  assert not os.path.exists(os.path.join(early, 'snapshots'))
+  assert ship_controller.ship(run, early, snapshots_kept=1)['snapshots'] == [256]
   assert agents.load_controller(policy).describe()['base']['kind'] == 'network'
   # The shipped directory is its run as of the checkpoint: a later session
   # copies it back and resumes.

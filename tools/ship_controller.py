@@ -29,9 +29,9 @@ a sixth of a visual checkpoint: the critic and Adam's moments stay in RUN),
 for a controller whose training will not go on from the shipment; its
 metadata says so, and `agents.train --resume` refuses it by name. Where the
 final snapshot is shipped too, the checkpoint is that snapshot's bytes, so a
-reship adds one blob for both. The final snapshot is the one shipped by
-default; `--snapshots N` ships N, evenly spread (for
-`protocols.trajectory`), and 0 none.
+reship adds one blob for both. By default only the final snapshot ships, and
+only where the run took one at its last sample; `--snapshots N` ships N,
+evenly spread, the last included (for `protocols.trajectory`), and 0 none.
 
 `--standing RUN DIR` instead puts RUN's checkpoint beside DIR's walker as
 its standing skill (a stand_walk part, `agents/controllers/standing.py`); a walking
@@ -64,11 +64,13 @@ WALKER_FILE = "checkpoint.npz"
 POLICY_PREFIXES = ("params/actor/", "normalizer/")
 # metadata['training_state'] of a policy-only shipment (agents.training.trainer reads it).
 POLICY_ONLY_NOTE = "dropped when shipped: resume from the run that trained it"
-# Snapshots copied beside a shipped controller by default: the final one,
-# which a policy-only checkpoint shares its blob with, so it costs nothing.
-# Each more is a policy's 0.88 MB in history for good (`--snapshots N` for a
-# developmental trajectory); the run keeps them all.
-SNAPSHOTS_KEPT = 1
+# Snapshots copied beside a shipped controller by default (None): the final
+# one, which a policy-only checkpoint shares its blob with, so it costs
+# nothing, and none where the run took no snapshot at its last sample (its
+# last would be an earlier policy no result names). Each snapshot more is a
+# policy's 0.88 MB in history for good (`--snapshots N` for a developmental
+# trajectory); the run keeps them all.
+SNAPSHOTS_KEPT = None
 
 STAGE_FIELDS = ("stage", "run", "total_samples")
 
@@ -179,7 +181,8 @@ def _write_walker(source, target, policy_only, final_snapshot):
 def ship(run_dir, out_dir, policy_only=False, snapshots_kept=SNAPSHOTS_KEPT):
   """Ships RUN as DIR (see the module docstring); `policy_only` drops the
   critic and Adam's state from the shipped checkpoint; `snapshots_kept` of
-  the run's snapshots go beside it, evenly spread, the last included."""
+  the run's snapshots go beside it, evenly spread, the last included (None:
+  the final one alone, where the run has it)."""
   source = os.path.join(run_dir, "checkpoint.npz")
   metadata = checkpoint.read_metadata(source)  # raises on a bad file, naming it
   os.makedirs(out_dir, exist_ok=True)
@@ -281,19 +284,22 @@ def _iteration_of(line):
 def _ship_snapshots(run_dir, out_dir, samples, keep=SNAPSHOTS_KEPT):
   """Copies up to `keep` of the run's snapshots (evenly spread, the last
   included), actor and normaliser only, into DIR/snapshots/; their sample
-  counts."""
+  counts. `keep` None: the snapshot at `samples` alone, where there is one."""
   source = os.path.join(run_dir, trainer.SNAPSHOT_DIR)
   if not os.path.isdir(source):
     return []
   counts = sorted(int(name[:-4]) for name in os.listdir(source)
                   if name.endswith(".npz") and name[:-4].isdigit() and int(name[:-4]) <= samples)
-  if keep <= 1:
+  if keep is None:
+    counts = [c for c in counts if c == samples]
+  elif keep <= 1:
     counts = counts[-keep:] if keep else []
   elif len(counts) > keep:
     step = (len(counts) - 1) / (keep - 1)
     counts = sorted({counts[round(i * step)] for i in range(keep)})
   target = os.path.join(out_dir, trainer.SNAPSHOT_DIR)
-  os.makedirs(target, exist_ok=True)
+  if counts:
+    os.makedirs(target, exist_ok=True)
   for count in counts:
     flat, metadata = checkpoint.load(os.path.join(source, f"{count}.npz"))
     actor = policy_arrays(flat)

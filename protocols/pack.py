@@ -1,4 +1,4 @@
-"""`python -m protocols.pack DIR` / `--unpack DIR`: footfalls.csv as one file per controller.
+"""`python -m protocols.pack DIR` / `--unpack DIR`: both tables as one file per controller.
 
 The entry point; the code is protocols/storage/pack.py."""
 import sys

@@ -112,7 +112,8 @@ def test_shipped_adjustment_table_is_what_the_study_trials_give():
   """Pins study/adjustment.csv to study/trials.csv (float noise allowed)."""
   from protocols.trials import tables
   study = os.path.join(REPO, "study")
-  table = adjustment.adjustment_table(tables.read_trials(os.path.join(study, "trials.csv")),
+  from protocols.storage import pack
+  table = adjustment.adjustment_table(tables.read_trials(pack.trials_table(study)),
                                       "framework_blind")
   with open(os.path.join(study, adjustment.CSV_NAME), newline="") as f:
     shipped = list(csv.DictReader(f))

@@ -149,3 +149,89 @@ def test_unpack_with_a_part_missing_is_refused_against_trials_csv(tmp_path, caps
   _unpack_fails(clone, capsys, "lab:other")
   with pytest.raises(ValueError, match="does not match trials.csv"):
     pack.unpack(clone)
+
+
+def _trial_rows(path):
+  with open(path, newline="") as f:
+    return list(csv.DictReader(f))
+
+
+def _parts_only_checkout(tmp_path):
+  """A packed directory as git checks it out: the manifest and both tables'
+  parts, neither table (both are ignored where a directory is packed)."""
+  out = str(tmp_path / "results")
+  _results(out)
+  pack.pack(out)
+  clone = str(tmp_path / "clone")
+  for folder in ("trials", "footfalls"):
+    shutil.copytree(os.path.join(out, folder), os.path.join(clone, folder))
+  shutil.copy(os.path.join(out, "manifest.json"), clone)
+  return out, clone
+
+
+def test_trials_csv_is_packed_per_controller_and_a_reader_rebuilds_it(tmp_path):
+  out, clone = _parts_only_checkout(tmp_path)
+  trials = _trial_rows(os.path.join(out, "trials.csv"))
+  parts = os.path.join(out, "trials")
+  assert sorted(os.listdir(parts)) == ["lab_other.csv.gz", "zero.csv.gz"]
+  first = _bytes(os.path.join(parts, "zero.csv.gz"))
+  pack.pack(out)
+  assert _bytes(os.path.join(parts, "zero.csv.gz")) == first  # reproducible
+  # A reader of the checkout gets the whole table, every row once.
+  path = pack.trials_table(clone)
+  key = lambda r: tuple(sorted(r.items()))
+  assert sorted(_trial_rows(path), key=key) == sorted(trials, key=key)
+  assert len(trials) == 2 * 2 * 2  # 2 controllers x 2 levels x 2 trials
+  assert pack.trials_table(clone) == path  # current: used as it is
+  # A run into it waits for the unpack, which then rebuilds footfalls.csv too.
+  os.remove(path)
+  with pytest.raises(ValueError, match="trials.csv is packed in trials/; .*--unpack"):
+    sweep.run(STUDY, [ZERO, OTHER], clone, workers=1, backend=FAKE, progress=False)
+  assert pack.unpack(clone) > 0
+  assert sorted(_trial_rows(path), key=key) == sorted(trials, key=key)
+  assert sorted(os.listdir(clone)) == ["footfalls", "footfalls.csv", "manifest.json", "trials",
+                                       "trials.csv"]
+
+
+def test_a_trials_csv_older_than_changed_parts_is_refused_not_read(tmp_path):
+  _, clone = _parts_only_checkout(tmp_path)
+  path = pack.trials_table(clone)
+  kept = _bytes(path)
+  # A pull brings a part with other rows (here: one trial fewer), newer than the table.
+  part = os.path.join(clone, "trials", "zero.csv.gz")
+  rows = pack.read_parts(clone, pack.TRIALS)
+  zero = [r for r in rows if r[pack.TRIALS[1].index("controller")] == "zero"]
+  pack._write_part(part, zero[:-1], pack.TRIALS)  # pylint: disable=protected-access
+  later = os.path.getmtime(path) + 5
+  os.utime(part, (later, later))
+  with pytest.raises(ValueError, match="other rows than trials/"):
+    pack.trials_table(clone)
+  assert _bytes(path) == kept  # nothing overwritten
+  os.remove(path)
+  assert len(_trial_rows(pack.trials_table(clone))) == len(rows) - 1
+
+
+def test_pack_refuses_a_trials_csv_without_a_controller_of_the_manifest(tmp_path):
+  out = str(tmp_path)
+  _results(out)
+  pack.pack(out)
+  parts = {name: _bytes(os.path.join(out, "trials", name))
+           for name in os.listdir(os.path.join(out, "trials"))}
+  # A run's table started afresh beside the parts holds only one controller.
+  for name in ("trials.csv", "footfalls.csv"):
+    path = os.path.join(out, name)
+    with open(path, newline="") as f:
+      lines = [l for l in f if ",lab:other," not in l]
+    with open(path, "w", newline="") as f:
+      f.writelines(lines)
+  with pytest.raises(ValueError, match="no rows of lab:other"):
+    pack.pack(out)
+  assert {name: _bytes(os.path.join(out, "trials", name)) for name in parts} == parts
+
+
+def test_a_reader_cli_reads_a_packed_checkout(tmp_path, capsys):
+  from protocols.analysis import adjustment  # pylint: disable=import-outside-toplevel
+  _, clone = _parts_only_checkout(tmp_path)
+  assert adjustment.main([clone, "--base", "zero"]) in (0, None)
+  assert os.path.exists(os.path.join(clone, "trials.csv"))
+  assert "Traceback" not in capsys.readouterr().err

@@ -129,7 +129,7 @@ def _committed_results(tmp_path, packed=False):
   if packed:
     pack.pack(out)
     with open(repo / ".gitignore", "w") as f:
-      f.write("results/footfalls.csv\n")
+      f.write("results/footfalls.csv\nresults/trials.csv\n")  # as study/ is committed
   _git(repo, "add", "-A")
   _git(repo, "commit", "-q", "-m", "results")
   head = subprocess.run(("git", "rev-parse", "HEAD"), cwd=repo, capture_output=True,
@@ -145,9 +145,9 @@ def test_committed_rows_are_not_copied_and_come_back_from_history(tmp_path, pack
   assert not os.path.exists(os.path.join(out, "retired"))
   entry = _manifest(out)["retired"][0]
   assert entry["commit"] == head and "archive" not in entry and "pending" not in entry
-  assert entry["rows"] == {"trials": "results/trials.csv",
-                           "footfalls": "results/footfalls/zero.csv.gz" if packed
-                                        else "results/footfalls.csv"}
+  assert entry["rows"] == ({"trials": "results/trials/zero.csv.gz",
+                            "footfalls": "results/footfalls/zero.csv.gz"} if packed else
+                           {"trials": "results/trials.csv", "footfalls": "results/footfalls.csv"})
   assert {r["controller"] for r in _rows(os.path.join(out, "trials.csv"))} == {"other"}
 
   to = str(tmp_path / "zero_rows")

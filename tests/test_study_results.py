@@ -37,7 +37,7 @@ def test_every_controller_in_the_study_is_the_one_shipped():
 
 def test_each_controller_has_every_study_trial_of_each_procedure_once():
   procedures = _manifest()["procedures"]
-  with open(os.path.join(STUDY, "trials.csv"), newline="") as f:
+  with open(pack.trials_table(STUDY), newline="") as f:
     rows = list(csv.DictReader(f))
   keys = collections.Counter(tables.row_key(r) for r in rows)
   assert max(keys.values()) == 1
@@ -84,7 +84,7 @@ def test_the_study_trials_have_the_default_seeds():
   from protocols.watching import replay  # pylint: disable=import-outside-toplevel
   entries = _manifest()["procedures"]
   assert _manifest().get("seed", 0) == 0
-  with open(os.path.join(STUDY, "trials.csv"), newline="") as f:
+  with open(pack.trials_table(STUDY), newline="") as f:
     rows = list(csv.DictReader(f))
   built = {key: replay.procedure_from_manifest(entry) for key, entry in entries.items()}
   seeds = {}

@@ -25,6 +25,7 @@ import numpy as np
 from scipy import stats
 
 from protocols.trials import tables
+from protocols.storage import pack
 
 MEASURES = ("approach_speed", "speed_on_obstacle", "last_step_placement", "step_length_1")
 
@@ -48,7 +49,7 @@ def parse_levels(text):
 
 def load_side(directory, name, procedure):
   """{(levels, level_index, trial_index): row} of one controller on one procedure."""
-  path = os.path.join(directory, "trials.csv")
+  path = pack.trials_table(directory)
   if not os.path.exists(path):
     raise ValueError(f"no trials.csv in {directory}")
   rows = [r for r in tables.read_trials(path)

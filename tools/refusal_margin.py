@@ -25,6 +25,7 @@ import sys
 import numpy as np
 
 from protocols.trials import outcomes, tables
+from protocols.storage import pack
 
 KEY = ("procedure", "levels", "level_index", "controller", "trial_index")
 DT = 0.02  # s, the control step
@@ -93,7 +94,7 @@ def main(argv=None):
   criteria = outcomes.Criteria()
   feet, near = read_footfalls(args.results)
   least, checked = {}, 0
-  with open(os.path.join(args.results, "trials.csv"), newline="") as f:
+  with open(pack.trials_table(args.results), newline="") as f:
     for row in csv.DictReader(f):
       key = tuple(row[k] for k in KEY)
       if key in feet:

@@ -21,6 +21,7 @@ import sys
 import numpy as np
 
 from protocols.trials import measures, tables
+from protocols.storage import pack
 
 MEASURES = (("speed_on_obstacle", "on/over m/s"), ("approach_speed", "last 2 steps m/s"),
             ("last_step_placement", "placement m"), ("step_length_1", "last step m"))
@@ -95,7 +96,10 @@ def main(argv=None):
   parser.add_argument("--base", default=None,
                       help="a controller name: pool the others where it crosses under half")
   args = parser.parse_args(argv)
-  path = os.path.join(args.results, "trials.csv")
+  try:
+    path = pack.trials_table(args.results)
+  except ValueError as error:
+    parser.error(str(error))
   if not os.path.exists(path):
     parser.error(f"no trials.csv in {args.results}")
   rows = tables.read_trials(path)

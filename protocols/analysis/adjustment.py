@@ -30,6 +30,7 @@ import sys
 import numpy as np
 
 from protocols.trials import procedures, tables
+from protocols.storage import pack
 
 BANDS = 5
 BOOTSTRAP = 2000
@@ -131,10 +132,10 @@ def main(argv=None):
   parser.add_argument("--out", help="where to write adjustment.csv (default: RESULTS)")
   parser.add_argument("--seed", type=int, default=SEED)
   args = parser.parse_args(argv)
-  path = os.path.join(args.results, "trials.csv")
-  if not os.path.isfile(path):
-    parser.exit(2, f"{parser.prog}: error: {path}: no trials.csv there\n")
   try:
+    path = pack.trials_table(args.results)
+    if not os.path.isfile(path):
+      parser.exit(2, f"{parser.prog}: error: {path}: no trials.csv there\n")
     table = adjustment_table(tables.read_trials(path), args.base, args.seed)
     out = args.out or args.results
     os.makedirs(out, exist_ok=True)

@@ -55,6 +55,7 @@ from agents.training import plotting  # pylint: disable=wrong-import-position
 from protocols.trials import (  # pylint: disable=wrong-import-position
     geometry, measures, outcomes, procedures, quest, staircase, tables)
 from protocols.analysis import psychometric
+from protocols.storage import pack  # pylint: disable=wrong-import-position
 from protocols.analysis import styles as styles_lib  # pylint: disable=wrong-import-position
 
 COLUMNS = (
@@ -366,7 +367,7 @@ def analyse_directory(results_dir, out=None, bootstrap=BOOTSTRAP, seed=SEED):
   Raises:
     ValueError: if there is no trials.csv or it has no rows.
   """
-  path = os.path.join(results_dir, "trials.csv")
+  path = pack.trials_table(results_dir)
   if not os.path.exists(path):
     raise ValueError(f"no trials.csv in {results_dir}")
   rows = tables.read_trials(path)

@@ -33,6 +33,7 @@ import numpy as np  # pylint: disable=wrong-import-position
 
 from agents.training import plotting  # pylint: disable=wrong-import-position
 from protocols.trials import measures, tables  # pylint: disable=wrong-import-position
+from protocols.storage import pack  # pylint: disable=wrong-import-position
 from protocols.analysis import styles as styles_lib  # pylint: disable=wrong-import-position
 
 COLUMNS = (("slope", "Slopes"), ("dropoff", "Drop-offs"), ("gap", "Gaps"), ("bridge", "Bridges"))
@@ -136,7 +137,7 @@ def draw(directory, formats=("png", "pdf"), controllers=None, name="figure"):
   Raises:
     ValueError: if a named controller has no trials there.
   """
-  rows = tables.read_trials(os.path.join(directory, "trials.csv"))
+  rows = tables.read_trials(pack.trials_table(directory))
   rng = np.random.default_rng(BOOTSTRAP_SEED)
   if controllers is None:
     controller_names = styles_lib.order(r["controller"] for r in rows)
@@ -197,7 +198,8 @@ def main(argv=None):
                       "this order (default: all)")
   parser.add_argument("--name", default="figure", help="file stem (default: figure)")
   args = parser.parse_args(argv)
-  if not os.path.exists(os.path.join(args.results, "trials.csv")):
+  if not (os.path.exists(os.path.join(args.results, "trials.csv"))
+          or os.path.isdir(os.path.join(args.results, tables.PACKED_TRIALS))):
     parser.exit(2, f"protocols.figure: no trials.csv in {args.results}\n")
   if os.sep in args.name or not args.name:
     parser.exit(2, f"protocols.figure: --name is a file stem, not a path: {args.name!r}\n")

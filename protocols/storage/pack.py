@@ -1,32 +1,40 @@
-"""`python -m protocols.pack DIR` / `--unpack DIR`: footfalls.csv as one file per controller.
+"""`python -m protocols.pack DIR` / `--unpack DIR`: both tables as one file per controller.
 
-footfalls.csv is the largest table (tens of MB at the study size) and a
-committed compressed copy of it changes whole whenever any one controller's
-rows are rerun. Packing writes `DIR/footfalls/<controller>.csv.gz`, one per
-controller, each byte-for-byte reproducible (gzip with no name and no
-time), so a rerun of one controller changes one small file and the others
-keep their bytes. Unpacking rebuilds footfalls.csv from the parts, for a
-replay, a carpet or a resumed run.
+A committed table changes whole in git whenever any one controller's rows
+are rerun, and git's deltas then cost about twice the new rows (the old
+base is stored again as a delta against the new one). Packing writes
+`DIR/footfalls/<controller>.csv.gz` and `DIR/trials/<controller>.csv.gz`,
+one per controller, each byte-for-byte reproducible (gzip with no name and
+no time), so a rerun of one controller changes two small files and the
+others keep their bytes. footfalls.csv and trials.csv stay what a run writes
+and a reader reads: unpacking rebuilds them from the parts, and
+`trials_table` rebuilds trials.csv on its own wherever a reader needs it.
 
 Pack holds the directory as a protocol run does (tables.exclusive). Unpack
-never overwrites rows: an existing footfalls.csv is left alone when it holds
-the parts' rows already, and refused when it holds anything else. It checks
-the parts against trials.csv first, as pack checks the table: a damaged
-part, a missing one, or any trial whose footfalls are not its footfall_count
-is refused, and nothing is written.
+never overwrites rows: an existing table is left alone when it holds the
+parts' rows already, and refused when it holds anything else. It checks
+the parts against each other, as pack checks the tables: a damaged part, a
+missing one, or any trial whose footfalls are not its footfall_count is
+refused, and nothing is written.
 """
 import argparse
 import csv
 import gzip
 import io
+import json
 import os
 import sys
+import tempfile
 import zlib
 
 from protocols.trials import tables
 
 PARTS = tables.PACKED_FOOTFALLS
 SUFFIX = tables.PACKED_SUFFIX
+# (file, columns, parts folder) of each packed table; trials first, as the
+# footfalls are checked against the trials.
+TRIALS = ("trials.csv", tables.TRIAL_COLUMNS, tables.PACKED_TRIALS)
+FOOTFALLS = ("footfalls.csv", tables.FOOTFALL_COLUMNS, tables.PACKED_FOOTFALLS)
 
 
 def part_name(controller):
@@ -42,20 +50,19 @@ def _lines(rows):
   return buffer.getvalue()
 
 
-def _read_raw(path, opener=open):
-  """(header, rows as lists of strings) of a footfalls table."""
+def _read_raw(path, table=FOOTFALLS, opener=open):
+  """The rows (lists of strings) of a table, its header checked."""
   with opener(path, "rt", newline="") as f:
     reader = csv.reader(f)
     header = tuple(next(reader, ()))
-    if header != tables.FOOTFALL_COLUMNS:
-      raise ValueError(f"{path}: header is not footfalls.csv's "
-                       f"({', '.join(tables.FOOTFALL_COLUMNS)})")
+    if header != table[1]:
+      raise ValueError(f"{path}: header is not {table[0]}'s ({', '.join(table[1])})")
     return list(reader)
 
 
-def _write_part(path, rows):
+def _write_part(path, rows, table):
   """Writes one part atomically; the same rows always give the same bytes."""
-  data = _lines([tables.FOOTFALL_COLUMNS] + rows).encode()
+  data = _lines([table[1]] + rows).encode()
   temporary = path + ".tmp"
   with open(temporary, "wb") as raw:
     with gzip.GzipFile(filename="", mode="wb", fileobj=raw, compresslevel=9, mtime=0) as f:
@@ -65,55 +72,91 @@ def _write_part(path, rows):
   os.replace(temporary, path)
 
 
-def pack(directory):
-  """Splits DIR/footfalls.csv into DIR/footfalls/<controller>.csv.gz.
+def _by_controller(directory, table):
+  """{controller: rows} of DIR's table; a torn line is refused."""
+  source = os.path.join(directory, table[0])
+  column = table[1].index("controller")
+  by_controller = {}
+  for number, row in enumerate(_read_raw(source, table), start=2):
+    if len(row) != len(table[1]):
+      raise ValueError(f"{source}: line {number} has {len(row)} fields, expected "
+                       f"{len(table[1])} (a torn line: a protocol run into this directory "
+                       "repairs it)")
+    by_controller.setdefault(row[column], []).append(row)
+  return by_controller
 
-  footfalls.csv itself is only read. Parts of controllers no longer in
-  footfalls.csv are removed (their rows are not in the table any more: a
-  retired controller's are in git history or its archive).
-  Returns {controller: rows written}.
+
+def _write_parts(directory, table, by_controller):
+  """One part per controller; parts of controllers no longer in the table go
+  (their rows are not in it any more: a retired controller's are in git
+  history or its archive)."""
+  names = {part_name(c): c for c in by_controller}
+  if len(names) != len(by_controller):
+    raise ValueError(f"{directory}: two controllers share a part's file name")
+  parts = os.path.join(directory, table[2])
+  os.makedirs(parts, exist_ok=True)
+  for file_name, controller in names.items():
+    _write_part(os.path.join(parts, file_name), by_controller[controller], table)
+  for file_name in os.listdir(parts):
+    if file_name.endswith(SUFFIX) and file_name not in names:
+      os.remove(os.path.join(parts, file_name))
+
+
+def _check_manifest(directory, trials):
+  """Packing a trials.csv that lacks a controller of the manifest would drop its part."""
+  path = os.path.join(directory, "manifest.json")
+  if not os.path.exists(path):
+    return
+  with open(path) as f:
+    named = set(json.load(f).get("controllers", {}))
+  missing, unknown = sorted(named - set(trials)), sorted(set(trials) - named)
+  if missing or unknown:
+    raise ValueError(f"{directory}: trials.csv does not match manifest.json (no rows of "
+                     f"{', '.join(missing) or 'none'}; rows of {', '.join(unknown) or 'none'} "
+                     "that it does not name): unpack before running into a packed directory")
+
+
+def pack(directory):
+  """Splits DIR/trials.csv and DIR/footfalls.csv into DIR/trials/ and
+  DIR/footfalls/, one <controller>.csv.gz each. The tables are only read.
+  Returns {controller: footfall rows written}.
   Raises:
-    ValueError: if DIR has no footfalls.csv or it is not a footfalls table.
+    ValueError: if DIR lacks either table, a table is torn, or the tables do
+      not match each other or the manifest.
   """
-  source = os.path.join(directory, "footfalls.csv")
-  if not os.path.exists(source):
-    raise ValueError(f"{directory} has no footfalls.csv to pack")
-  column = tables.FOOTFALL_COLUMNS.index("controller")
+  for name in ("footfalls.csv", "trials.csv"):
+    if not os.path.exists(os.path.join(directory, name)):
+      raise ValueError(f"{directory} has no {name} to pack")
   with tables.exclusive(directory):
-    by_controller = {}
-    for number, row in enumerate(_read_raw(source), start=2):
-      if len(row) != len(tables.FOOTFALL_COLUMNS):
-        raise ValueError(f"{source}: line {number} has {len(row)} fields, expected "
-                         f"{len(tables.FOOTFALL_COLUMNS)} (a torn line: a protocol run "
-                         "into this directory repairs it)")
-      by_controller.setdefault(row[column], []).append(row)
-    _check_complete(directory, [r for rows in by_controller.values() for r in rows])
-    names = {part_name(c): c for c in by_controller}
-    if len(names) != len(by_controller):
-      raise ValueError(f"{directory}: two controllers share a part's file name")
-    parts = os.path.join(directory, PARTS)
-    os.makedirs(parts, exist_ok=True)
-    for file_name, controller in names.items():
-      _write_part(os.path.join(parts, file_name), by_controller[controller])
-    for file_name in os.listdir(parts):
-      if file_name.endswith(SUFFIX) and file_name not in names:
-        os.remove(os.path.join(parts, file_name))
-  return {c: len(rows) for c, rows in by_controller.items()}
+    trials = _by_controller(directory, TRIALS)
+    footfalls = _by_controller(directory, FOOTFALLS)
+    _check_complete(directory, [r for rows in footfalls.values() for r in rows])
+    _check_manifest(directory, trials)
+    _write_parts(directory, TRIALS, trials)
+    _write_parts(directory, FOOTFALLS, footfalls)
+  return {c: len(rows) for c, rows in footfalls.items()}
+
+
+def _trial_rows(directory):
+  """trials.csv's rows as dicts: the table, or its parts where it is packed."""
+  path = os.path.join(directory, "trials.csv")
+  if os.path.exists(path):
+    with open(path, newline="") as f:
+      return list(csv.DictReader(f))
+  if not os.path.isdir(os.path.join(directory, tables.PACKED_TRIALS)):
+    raise ValueError(f"{directory} has no trials.csv: not a results directory")
+  return [dict(zip(TRIALS[1], row)) for row in read_parts(directory, TRIALS)]
 
 
 def mismatches(directory, rows):
   """(trial keys whose footfall rows in `rows` are not their trials.csv
   footfall_count, keys of rows whose trial is not in trials.csv)."""
-  trials_path = os.path.join(directory, "trials.csv")
-  if not os.path.exists(trials_path):
-    raise ValueError(f"{directory} has no trials.csv: not a results directory")
   index = [tables.FOOTFALL_COLUMNS.index(c) for c in tables.KEY_COLUMNS]
   counts = {}
   for row in rows:
     key = tuple(row[i] for i in index)
     counts[key] = counts.get(key, 0) + 1
-  with open(trials_path, newline="") as f:
-    expected = {tables.row_key(r): int(r["footfall_count"]) for r in csv.DictReader(f)}
+  expected = {tables.row_key(r): int(r["footfall_count"]) for r in _trial_rows(directory)}
   wrong = sorted(k for k, n in expected.items() if counts.get(k, 0) != n)
   return wrong, sorted(set(counts) - set(expected))
 
@@ -129,25 +172,26 @@ def _check_complete(directory, rows):
         "repair it before packing")
 
 
-def _read_part(path):
+def _read_part(path, table):
   """The rows of one part. A truncated or altered gzip (its CRC and length
   are checked at its end) is a ValueError naming the file, not zlib's error."""
   try:
-    return _read_raw(path, gzip.open)
+    return _read_raw(path, table, gzip.open)
   except (EOFError, zlib.error, gzip.BadGzipFile, UnicodeDecodeError, csv.Error) as error:
     raise ValueError(f"{path} is damaged ({type(error).__name__}: {error}); restore it "
-                     f"(git checkout -- {path}) or pack it again from its footfalls.csv") from None
+                     f"(git checkout -- {path}) or pack it again from its {table[0]}") from None
 
 
-def read_parts(directory):
-  """Every row of DIR/footfalls/*.csv.gz, parts in file-name order."""
-  parts = os.path.join(directory, PARTS)
+def read_parts(directory, table=FOOTFALLS):
+  """Every row of DIR/footfalls/*.csv.gz (or of `table`'s parts), parts in
+  file-name order."""
+  parts = os.path.join(directory, table[2])
   if not os.path.isdir(parts):
-    raise ValueError(f"{directory} has no {PARTS}/ to unpack")
+    raise ValueError(f"{directory} has no {table[2]}/ to unpack")
   rows = []
   for file_name in sorted(os.listdir(parts)):
     if file_name.endswith(SUFFIX):
-      rows.extend(_read_part(os.path.join(parts, file_name)))
+      rows.extend(_read_part(os.path.join(parts, file_name), table))
   return rows
 
 
@@ -165,31 +209,67 @@ def _check_parts(directory, rows):
         f"{PARTS}/ (git checkout -- {os.path.join(directory, PARTS)})")
 
 
-def unpack(directory):
-  """Rebuilds DIR/footfalls.csv from its parts.
+def _write_table(directory, table, rows):
+  """Writes DIR's table from `rows` unless it exists; returns the rows written
+  (0 where it held them already). A table with other rows is refused."""
+  target = os.path.join(directory, table[0])
+  if os.path.exists(target):
+    existing = _read_raw(target, table)
+    if sorted(existing) == sorted(rows):
+      return 0
+    raise ValueError(f"{target} exists and holds other rows than {table[2]}/ "
+                     f"({len(existing)} against {len(rows)}): move it away first")
+  # A unique temporary name: two readers rebuilding trials.csv at once write
+  # the same bytes, and the later rename wins harmlessly.
+  handle, temporary = tempfile.mkstemp(dir=directory, prefix=table[0] + ".", suffix=".tmp")
+  with os.fdopen(handle, "w", newline="") as f:
+    f.write(_lines([table[1]] + rows))
+    f.flush()
+    os.fsync(f.fileno())
+  os.replace(temporary, target)
+  return len(rows)
 
-  Returns the number of rows written (0 when footfalls.csv already held them).
+
+def unpack(directory):
+  """Rebuilds DIR/trials.csv (where it is packed) and DIR/footfalls.csv from
+  their parts. Returns the number of footfall rows written (0 when
+  footfalls.csv already held them).
   Raises:
     ValueError: if there are no parts, a part is damaged, the parts do not
-      match trials.csv, or footfalls.csv exists with other rows.
+      match each other, or a table exists with other rows.
   """
   rows = read_parts(directory)
   _check_parts(directory, rows)
-  target = os.path.join(directory, "footfalls.csv")
   with tables.exclusive(directory):
-    if os.path.exists(target):
-      existing = _read_raw(target)
-      if sorted(existing) == sorted(rows):
-        return 0
-      raise ValueError(f"{target} exists and holds other rows than {PARTS}/ "
-                       f"({len(existing)} against {len(rows)}): move it away first")
-    temporary = target + ".tmp"
-    with open(temporary, "w", newline="") as f:
-      f.write(_lines([tables.FOOTFALL_COLUMNS] + rows))
-      f.flush()
-      os.fsync(f.fileno())
-    os.replace(temporary, target)
-  return len(rows)
+    if os.path.isdir(os.path.join(directory, tables.PACKED_TRIALS)):
+      _write_table(directory, TRIALS, read_parts(directory, TRIALS))
+    return _write_table(directory, FOOTFALLS, rows)
+
+
+def trials_table(directory):
+  """The path of DIR/trials.csv for a reader, rebuilt from DIR/trials/ where
+  only the parts are there (a fresh checkout).
+
+  A table older than a part is compared with the parts first: the same rows
+  mark it current; other rows (parts a pull changed, or rows a run added and
+  did not pack) are a ValueError, never a silent read of the wrong rows.
+  """
+  path = os.path.join(directory, "trials.csv")
+  parts = os.path.join(directory, tables.PACKED_TRIALS)
+  if not os.path.isdir(parts):
+    return path
+  if not os.path.exists(path):
+    _write_table(directory, TRIALS, read_parts(directory, TRIALS))
+    return path
+  newest = max((os.path.getmtime(os.path.join(parts, n)) for n in os.listdir(parts)
+                if n.endswith(SUFFIX)), default=0.0)
+  if newest > os.path.getmtime(path):
+    if sorted(_read_raw(path, TRIALS)) != sorted(read_parts(directory, TRIALS)):
+      raise ValueError(f"{path} holds other rows than {tables.PACKED_TRIALS}/, which changed "
+                       f"after it was written: remove it to read the parts' rows, or "
+                       f"python -m protocols.pack {directory} if its rows are a run's new ones")
+    os.utime(path)
+  return path
 
 
 def main(argv=None):
@@ -197,7 +277,8 @@ def main(argv=None):
                                    description=__doc__.split("\n")[0])
   parser.add_argument("directory", help="a results directory")
   parser.add_argument("--unpack", action="store_true",
-                      help="rebuild footfalls.csv from footfalls/ instead")
+                      help="rebuild trials.csv and footfalls.csv from trials/ and footfalls/ "
+                      "instead")
   args = parser.parse_args(argv)
   try:
     if args.unpack:
@@ -207,7 +288,8 @@ def main(argv=None):
     else:
       for controller, count in sorted(pack(args.directory).items()):
         print(f"{controller}: {count} footfalls -> "
-              f"{os.path.join(args.directory, PARTS, part_name(controller))}")
+              f"{os.path.join(args.directory, PARTS, part_name(controller))}, its trials -> "
+              f"{os.path.join(args.directory, tables.PACKED_TRIALS, part_name(controller))}")
   except ValueError as error:
     parser.exit(2, f"protocols.pack: {error}\n")
   except OSError as error:  # an unreadable part or an unwritable directory

@@ -89,21 +89,31 @@ def retire(out, name):
     return _retire_holding(out, name, manifest_path)
 
 
-def _in_history(out, name, footfalls):
+def _in_history(out, name, trials, footfalls):
   """{'commit', 'rows'} when git's HEAD holds the controller's rows as the tables
-  do now, else None. Its footfalls may be committed as footfalls.csv or as its
+  do now, else None. Each table may be committed whole or as the controller's
   packed part (protocols.pack); either must hold exactly the live rows."""
-  trials = history.committed(os.path.join(out, "trials.csv"))
-  if trials is None:
+  held = {}
+  for kind, live, table in (("trials", trials, tables.PACKED_TRIALS),
+                            ("footfalls", footfalls, tables.PACKED_FOOTFALLS)):
+    held[kind] = None if (kind == "footfalls" and not live) else _held(out, name, live, table)
+    if held[kind] is None and (kind == "trials" or live):
+      return None
+  commits = {h[0] for h in held.values() if h}
+  if len(commits) != 1:
     return None
-  if not footfalls:
-    return {"commit": trials[0], "rows": {"trials": trials[1], "footfalls": None}}
-  for path, opener in ((tables.packed_part(out, name), gzip.open),
-                       (os.path.join(out, "footfalls.csv"), open)):
+  return {"commit": commits.pop(),
+          "rows": {kind: h[1] if h else None for kind, h in held.items()}}
+
+
+def _held(out, name, live, table):
+  """(commit, path) of the committed file holding exactly `live`, the
+  controller's rows of `table`: its packed part, or the whole table."""
+  for path, opener in ((tables.packed_part(out, name, table), gzip.open),
+                       (os.path.join(out, f"{table}.csv"), open)):
     held = history.committed(path) if os.path.exists(path) else None
-    if held and held[0] == trials[0] and [
-        r for r in _read(path, opener) if r["controller"] == name] == footfalls:
-      return {"commit": trials[0], "rows": {"trials": trials[1], "footfalls": held[1]}}
+    if held and [r for r in _read(path, opener) if r["controller"] == name] == live:
+      return held
   return None
 
 
@@ -128,7 +138,7 @@ def _retire_holding(out, name, manifest_path):
   if entry is None:
     entry = dict(ref, retired=datetime.datetime.now(datetime.timezone.utc).isoformat(
         timespec="seconds"), trials=len(trials), footfalls=len(footfalls), pending=True)
-    entry.update(_in_history(out, name, footfalls) or
+    entry.update(_in_history(out, name, trials, footfalls) or
                  {"archive": os.path.relpath(archive_directory(out, name, ref["sha256"]), out)})
     retired.append(entry)
   if "archive" in entry:

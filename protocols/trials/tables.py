@@ -42,8 +42,10 @@ MEASURED_DECIMALS = 6
 MEASURED_TRIAL_COLUMNS = ("end_time", "end_x", "end_y", "end_z",
                           "first_stumble_time") + measures.COLUMNS
 KEY_COLUMNS = ("procedure", "apparatus", "levels", "level_index", "controller", "trial_index")
-# footfalls.csv's committed form, one gzip per controller (protocols.pack).
+# The committed form of both tables in a packed directory (protocols.pack):
+# one gzip per controller, in footfalls/ and trials/.
 PACKED_FOOTFALLS = "footfalls"
+PACKED_TRIALS = "trials"
 PACKED_SUFFIX = ".csv.gz"
 
 
@@ -52,9 +54,10 @@ def safe_name(name):
   return name.replace(":", "_").replace("/", "_")
 
 
-def packed_part(directory, controller):
-  """The path of a controller's packed footfalls in results directory `directory`."""
-  return os.path.join(directory, PACKED_FOOTFALLS, safe_name(controller) + PACKED_SUFFIX)
+def packed_part(directory, controller, table=PACKED_FOOTFALLS):
+  """The path of a controller's packed footfalls (or, with `table`
+  PACKED_TRIALS, trials) in results directory `directory`."""
+  return os.path.join(directory, table, safe_name(controller) + PACKED_SUFFIX)
 
 
 def _text(value):
@@ -279,13 +282,13 @@ class Results:
     """Repairs both files after a crash; returns the set of completed trial keys.
 
     Raises:
-      ValueError: if footfalls.csv is packed (protocols.pack) and not unpacked:
-        trials appended now would have footfalls the parts lack.
+      ValueError: if a table is packed (protocols.pack) and not unpacked:
+        trials appended now would start a table without the parts' rows.
     """
-    packed = os.path.join(self.directory, PACKED_FOOTFALLS)
-    if not os.path.exists(self.footfalls.path) and os.path.isdir(packed):
-      raise ValueError(f"{self.directory}: footfalls.csv is packed in {PACKED_FOOTFALLS}/; "
-                       f"python -m protocols.pack --unpack {self.directory} first")
+    for table, packed in ((self.trials, PACKED_TRIALS), (self.footfalls, PACKED_FOOTFALLS)):
+      if not os.path.exists(table.path) and os.path.isdir(os.path.join(self.directory, packed)):
+        raise ValueError(f"{self.directory}: {os.path.basename(table.path)} is packed in "
+                         f"{packed}/; python -m protocols.pack --unpack {self.directory} first")
     for table in (self.trials, self.footfalls):
       if os.path.exists(table.path):  # made by the first row, not before (module)
         table.repair()

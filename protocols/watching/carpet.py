@@ -37,6 +37,7 @@ import numpy as np  # pylint: disable=wrong-import-position
 
 from agents.training import plotting  # pylint: disable=wrong-import-position
 from protocols.trials import procedures  # pylint: disable=wrong-import-position
+from protocols.storage import pack  # pylint: disable=wrong-import-position
 
 FEET_COLOURS = {"left": "#1f77b4", "right": "#d62728"}
 # The apparatus's lines in colours of their own, each with its line style: a
@@ -213,7 +214,7 @@ def carpet(directory, procedure, controller, level, out, trial_index=None, num_l
   if not os.path.exists(path):
     raise ValueError(f"no footfalls.csv in {directory}")
   rows = level_rows(_read(path), procedure, controller, level, num_levels)
-  trials_path = os.path.join(directory, "trials.csv")
+  trials_path = pack.trials_table(directory)
   trial_rows = []
   if os.path.exists(trials_path):
     try:

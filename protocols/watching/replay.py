@@ -38,6 +38,7 @@ from protocols.trials import footfalls as footfalls_lib
 from protocols.trials import manifest as manifest_lib
 from protocols.trials import executor, outcomes, procedures, tables, trial
 from protocols.watching.film import Film, NoGL
+from protocols.storage import pack
 
 NO_GL = 77  # the exit status tools/render_terrains.py uses for the same
 MAX_LISTED = 12  # differences listed in a mismatch's message
@@ -63,6 +64,7 @@ class Results:
   def __init__(self, directory):
     paths = {name: os.path.join(directory, name)
              for name in ("trials.csv", "footfalls.csv", "manifest.json")}
+    paths["trials.csv"] = pack.trials_table(directory)  # rebuilt where it is packed
     missing = [name for name, path in paths.items() if not os.path.exists(path)]
     if missing:
       raise ValueError(f"{directory} is not a results directory: no {', '.join(missing)}")

@@ -117,9 +117,12 @@ def test_shipped_adjustment_table_is_what_the_study_trials_give():
                                       "framework_blind")
   with open(os.path.join(study, adjustment.CSV_NAME), newline="") as f:
     shipped = list(csv.DictReader(f))
-  assert len(shipped) == len(table) == 48  # 12 controllers x 4 obstacles
+  assert len(shipped) == len(table) == 52  # 13 controllers x 4 obstacles
   for got, row in zip(table, shipped):
     assert (got["controller"], got["procedure"]) == (row["controller"], row["procedure"])
     for column in ("speed_change", "speed_change_lo", "speed_change_hi", "step_change",
                    "step_change_lo", "step_change_hi"):
-      assert got[column] == pytest.approx(float(row[column]), abs=1e-9)
+      if row[column] == "":  # no trial of a band reached the edge (all refused)
+        assert math.isnan(got[column]) and row["note"], row
+      else:
+        assert got[column] == pytest.approx(float(row[column]), abs=1e-9)

@@ -261,10 +261,18 @@ def test_a_file_without_the_response_column_is_all_success():
 
 
 @pytest.mark.shipped
-def test_the_shipped_thresholds_predate_responses_and_read_as_success():
-  # study/thresholds.csv was written before the response column: every row is
-  # success against everything, and no study trial was refused.
+def test_the_shipped_thresholds_fit_go_no_go_exactly_where_a_controller_refused():
+  # study/thresholds.csv: success against everything for every controller and
+  # obstacle, and go / no-go beside it where that controller refused trials.
+  from protocols.storage import pack  # pylint: disable=import-outside-toplevel
   root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-  rows = _read(os.path.join(root, "study", "thresholds.csv"))
-  assert rows and {analyze.response_of(r) for r in rows} == {"success"}
-  assert tuple(rows[0]) == analyze.COLUMNS[:-1]  # the columns keep their places
+  study = os.path.join(root, "study")
+  rows = _read(os.path.join(study, "thresholds.csv"))
+  assert tuple(rows[0]) == analyze.COLUMNS
+  refused = {(r["controller"], r["procedure"]) for r in _read(pack.trials_table(study))
+             if r["outcome"] == "refused"}
+  pairs = {(r["controller"], r["procedure"]) for r in rows}
+  assert refused and refused <= pairs
+  for response, expected in (("success", pairs), ("go", refused)):
+    assert {(r["controller"], r["procedure"]) for r in rows
+            if analyze.response_of(r) == response} == expected, response

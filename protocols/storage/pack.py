@@ -218,7 +218,8 @@ def _write_table(directory, table, rows):
     if sorted(existing) == sorted(rows):
       return 0
     raise ValueError(f"{target} exists and holds other rows than {table[2]}/ "
-                     f"({len(existing)} against {len(rows)}): move it away first")
+                     f"({len(existing)} against {len(rows)}): move it away first, or "
+                     f"python -m protocols.pack {directory} if its rows are a run's new ones")
   # A unique temporary name: two readers rebuilding trials.csv at once write
   # the same bytes, and the later rename wins harmlessly.
   handle, temporary = tempfile.mkstemp(dir=directory, prefix=table[0] + ".", suffix=".tmp")
@@ -258,17 +259,11 @@ def trials_table(directory):
   parts = os.path.join(directory, tables.PACKED_TRIALS)
   if not os.path.isdir(parts):
     return path
-  if not os.path.exists(path):
-    _write_table(directory, TRIALS, read_parts(directory, TRIALS))
-    return path
   newest = max((os.path.getmtime(os.path.join(parts, n)) for n in os.listdir(parts)
                 if n.endswith(SUFFIX)), default=0.0)
-  if newest > os.path.getmtime(path):
-    if sorted(_read_raw(path, TRIALS)) != sorted(read_parts(directory, TRIALS)):
-      raise ValueError(f"{path} holds other rows than {tables.PACKED_TRIALS}/, which changed "
-                       f"after it was written: remove it to read the parts' rows, or "
-                       f"python -m protocols.pack {directory} if its rows are a run's new ones")
-    os.utime(path)
+  if not os.path.exists(path) or newest > os.path.getmtime(path):
+    _write_table(directory, TRIALS, read_parts(directory, TRIALS))  # or refuses other rows
+    os.utime(path)  # current now: the next read skips the comparison
   return path
 
 

@@ -93,17 +93,14 @@ def _in_history(out, name, trials, footfalls):
   """{'commit', 'rows'} when git's HEAD holds the controller's rows as the tables
   do now, else None. Each table may be committed whole or as the controller's
   packed part (protocols.pack); either must hold exactly the live rows."""
-  held = {}
-  for kind, live, table in (("trials", trials, tables.PACKED_TRIALS),
-                            ("footfalls", footfalls, tables.PACKED_FOOTFALLS)):
-    held[kind] = None if (kind == "footfalls" and not live) else _held(out, name, live, table)
-    if held[kind] is None and (kind == "trials" or live):
-      return None
-  commits = {h[0] for h in held.values() if h}
-  if len(commits) != 1:
+  held_trials = _held(out, name, trials, tables.PACKED_TRIALS)
+  if held_trials is None:
     return None
-  return {"commit": commits.pop(),
-          "rows": {kind: h[1] if h else None for kind, h in held.items()}}
+  held_footfalls = _held(out, name, footfalls, tables.PACKED_FOOTFALLS) if footfalls else None
+  if footfalls and (held_footfalls is None or held_footfalls[0] != held_trials[0]):
+    return None
+  return {"commit": held_trials[0], "rows": {
+      "trials": held_trials[1], "footfalls": held_footfalls[1] if held_footfalls else None}}
 
 
 def _held(out, name, live, table):
